@@ -1,0 +1,118 @@
+"""Physical dimensions (rational exponent vectors over L, T, M, A) and unit symbols with SI scales."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+BASES = ("L", "T", "M", "A")
+
+
+@dataclass(frozen=True, slots=True)
+class Dim:
+    """A dimension: exponents of length, time, mass and plane angle. `Dim()` is dimensionless."""
+
+    L: Fraction = Fraction(0)
+    T: Fraction = Fraction(0)
+    M: Fraction = Fraction(0)
+    A: Fraction = Fraction(0)
+
+    @staticmethod
+    def of(L: int | Fraction = 0, T: int | Fraction = 0, M: int | Fraction = 0, A: int | Fraction = 0) -> Dim:
+        return Dim(Fraction(L), Fraction(T), Fraction(M), Fraction(A))
+
+    def exponents(self) -> tuple[Fraction, Fraction, Fraction, Fraction]:
+        return (self.L, self.T, self.M, self.A)
+
+    def __mul__(self, other: Dim) -> Dim:
+        return Dim(self.L + other.L, self.T + other.T, self.M + other.M, self.A + other.A)
+
+    def __truediv__(self, other: Dim) -> Dim:
+        return Dim(self.L - other.L, self.T - other.T, self.M - other.M, self.A - other.A)
+
+    def __pow__(self, k: Fraction | int) -> Dim:
+        k = Fraction(k)
+        return Dim(self.L * k, self.T * k, self.M * k, self.A * k)
+
+    @property
+    def dimensionless(self) -> bool:
+        return self == DIMENSIONLESS
+
+    def __str__(self) -> str:
+        return format_dim(self)
+
+
+DIMENSIONLESS = Dim()
+LENGTH = Dim.of(L=1)
+TIME = Dim.of(T=1)
+MASS = Dim.of(M=1)
+ANGLE = Dim.of(A=1)
+
+# The SI symbol that names each base dimension when a dimension is printed as a unit.
+_BASE_SYMBOL = {"L": "m", "T": "s", "M": "kg", "A": "rad"}
+
+
+def _power(symbol: str, k: Fraction) -> str:
+    if k == 1:
+        return symbol
+    if k.denominator == 1:
+        return f"{symbol}^{k.numerator}"
+    return f"{symbol}^({k.numerator}/{k.denominator})"
+
+
+def format_dim(dim: Dim) -> str:
+    """The SI unit of a dimension, as `.asp` source would write it: `m/s^2`, `1/s`, `1`."""
+    num: list[str] = []
+    den: list[str] = []
+    for base, k in zip(BASES, dim.exponents()):
+        if k > 0:
+            num.append(_power(_BASE_SYMBOL[base], k))
+        elif k < 0:
+            den.append(_power(_BASE_SYMBOL[base], -k))
+    top = "*".join(num) if num else "1"
+    if not den:
+        return top
+    return top + "/" + "/".join(den)
+
+
+@dataclass(frozen=True, slots=True)
+class Unit:
+    """A unit: its dimension and the factor that converts a value in this unit to SI base units."""
+
+    dim: Dim
+    scale: float
+
+    def __mul__(self, other: Unit) -> Unit:
+        return Unit(self.dim * other.dim, self.scale * other.scale)
+
+    def __truediv__(self, other: Unit) -> Unit:
+        return Unit(self.dim / other.dim, self.scale / other.scale)
+
+    def __pow__(self, k: int) -> Unit:
+        return Unit(self.dim**k, self.scale**k)
+
+
+ONE = Unit(DIMENSIONLESS, 1.0)
+
+UNIT_SYMBOLS: dict[str, Unit] = {
+    "m": Unit(LENGTH, 1.0),
+    "cm": Unit(LENGTH, 0.01),
+    "mm": Unit(LENGTH, 0.001),
+    "km": Unit(LENGTH, 1000.0),
+    "s": Unit(TIME, 1.0),
+    "ms": Unit(TIME, 0.001),
+    "min": Unit(TIME, 60.0),
+    "h": Unit(TIME, 3600.0),
+    "kg": Unit(MASS, 1.0),
+    "g": Unit(MASS, 0.001),
+    "rad": Unit(ANGLE, 1.0),
+    "deg": Unit(ANGLE, math.pi / 180.0),
+    "N": Unit(MASS * LENGTH / TIME**2, 1.0),
+    "Hz": Unit(DIMENSIONLESS / TIME, 1.0),
+}
+
+
+def lookup_unit(symbol: str) -> Unit | None:
+    """The unit a symbol names, or None if the symbol is not a known unit."""
+    return UNIT_SYMBOLS.get(symbol)

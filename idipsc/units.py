@@ -81,7 +81,7 @@ class Unit:
     """A unit: its dimension and the factor that converts a value in this unit to SI base units."""
 
     dim: Dim
-    scale: float
+    scale: Fraction  # exact where the unit is exact (cm = 1/100), so literal conversion rounds only once
 
     def __mul__(self, other: Unit) -> Unit:
         return Unit(self.dim * other.dim, self.scale * other.scale)
@@ -92,24 +92,29 @@ class Unit:
     def __pow__(self, k: int) -> Unit:
         return Unit(self.dim**k, self.scale**k)
 
+    def to_si(self, value: Fraction) -> float:
+        """A value in this unit, in SI base units, rounded once to the nearest double."""
+        return float(value * self.scale)
 
-ONE = Unit(DIMENSIONLESS, 1.0)
+
+ONE = Unit(DIMENSIONLESS, Fraction(1))
 
 UNIT_SYMBOLS: dict[str, Unit] = {
-    "m": Unit(LENGTH, 1.0),
-    "cm": Unit(LENGTH, 0.01),
-    "mm": Unit(LENGTH, 0.001),
-    "km": Unit(LENGTH, 1000.0),
-    "s": Unit(TIME, 1.0),
-    "ms": Unit(TIME, 0.001),
-    "min": Unit(TIME, 60.0),
-    "h": Unit(TIME, 3600.0),
-    "kg": Unit(MASS, 1.0),
-    "g": Unit(MASS, 0.001),
-    "rad": Unit(ANGLE, 1.0),
-    "deg": Unit(ANGLE, math.pi / 180.0),
-    "N": Unit(MASS * LENGTH / TIME**2, 1.0),
-    "Hz": Unit(DIMENSIONLESS / TIME, 1.0),
+    "m": Unit(LENGTH, Fraction(1)),
+    "cm": Unit(LENGTH, Fraction(1, 100)),
+    "mm": Unit(LENGTH, Fraction(1, 1000)),
+    "km": Unit(LENGTH, Fraction(1000)),
+    "s": Unit(TIME, Fraction(1)),
+    "ms": Unit(TIME, Fraction(1, 1000)),
+    "min": Unit(TIME, Fraction(60)),
+    "h": Unit(TIME, Fraction(3600)),
+    "kg": Unit(MASS, Fraction(1)),
+    "g": Unit(MASS, Fraction(1, 1000)),
+    "rad": Unit(ANGLE, Fraction(1)),
+    # π is irrational: the scale is the double nearest π, divided exactly, so `180 deg` is exactly math.pi.
+    "deg": Unit(ANGLE, Fraction(math.pi) / 180),
+    "N": Unit(MASS * LENGTH / TIME**2, Fraction(1)),
+    "Hz": Unit(DIMENSIONLESS / TIME, Fraction(1)),
 }
 
 

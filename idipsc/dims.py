@@ -1,0 +1,618 @@
+"""Type and dimension checking, which also lowers the surface AST to the typed IR (idipsc.ir)."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Literal, cast
+
+from idipsc import ast, ir
+from idipsc.diagnostics import Diagnostic, error, warning
+from idipsc.domain import Domain, InputSpec
+from idipsc.prims import PRIMS
+from idipsc.resolve import Resolved, Symbol
+from idipsc.span import Span
+from idipsc.unitexpr import DimTemplate, template_of, unit_from_text
+from idipsc.units import ANGLE, DIMENSIONLESS, Dim, format_dim
+
+_CMP = ("<", "<=", ">", ">=", "==", "!=")
+_ARITH = ("+", "-", "*", "/")
+
+
+@dataclass(frozen=True, slots=True)
+class SigType:
+    """A parameter or result type of a `fn`/`extern fn` signature, possibly with dimension variables."""
+
+    kind: ir.Kind
+    dim: DimTemplate
+
+
+@dataclass
+class Lowered:
+    """The result of checking a resolved program."""
+
+    policy: ir.Policy | None
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    pred_holes: int = 0
+
+    @property
+    def param_holes(self) -> int:
+        return 0 if self.policy is None else sum(p.default is None for p in self.policy.params)
+
+
+def _kind_of(t: ast.TypeExpr) -> ir.Kind:
+    match t:
+        case ast.NumType():
+            return "num"
+        case ast.VecType():
+            return "vec"
+        case ast.BoolType():
+            return "bool"
+    raise AssertionError(t)
+
+
+class _Checker:
+    def __init__(self, resolved: Resolved) -> None:
+        self.r = resolved
+        self.diags: list[Diagnostic] = []
+        self._seen: set[tuple[str, str, Span | None]] = set()
+        self.params: list[ir.Param] = []
+        self.pred_holes = 0
+        self.inlining: list[str] = []
+        self.sigs: dict[str, tuple[tuple[SigType, ...], SigType] | None] = {}
+
+    # ------------------------------------------------------------------ helpers
+    def report(self, d: Diagnostic) -> None:
+        key = (d.code, d.message, d.span)  # a generic `fn` body is checked once per call: say things once
+        if key not in self._seen:
+            self._seen.add(key)
+            self.diags.append(d)
+
+    def sig_type(self, t: ast.TypeExpr, allow_vars: bool) -> SigType | None:
+        match t:
+            case ast.NumType(unit=unit) | ast.VecType(unit=unit):
+                if unit is None:
+                    return SigType(_kind_of(t), DimTemplate())
+                tmpl, diags = template_of(unit, allow_vars)
+                for d in diags:
+                    self.report(d)
+                return None if tmpl is None else SigType(_kind_of(t), tmpl)
+            case ast.BoolType():
+                return SigType("bool", DimTemplate())
+        raise AssertionError(t)
+
+    def concrete(self, t: ast.TypeExpr) -> ir.Type | None:
+        st = self.sig_type(t, allow_vars=False)
+        if st is None:
+            return None
+        return ir.Type(st.kind, st.dim.fixed)
+
+    def signature(self, sym: Symbol) -> tuple[tuple[SigType, ...], SigType] | None:
+        if sym.name in self.sigs:
+            return self.sigs[sym.name]
+        decl = sym.decl
+        assert isinstance(decl, ast.FnDecl | ast.ExternFn)
+        params = [self.sig_type(p.type, True) for p in decl.params]
+        ret = self.sig_type(decl.ret, True)
+        sig = None
+        if ret is not None and all(p is not None for p in params):
+            sig = (tuple(cast(list[SigType], params)), ret)
+        self.sigs[sym.name] = sig
+        return sig
+
+    # ------------------------------------------------------------------ declarations
+    def inputs(self) -> list[InputSpec]:
+        out: list[InputSpec] = []
+        for sym in self.r.of_kind("input"):
+            decl = sym.decl
+            assert isinstance(decl, ast.InputDecl)
+            t = self.concrete(decl.type)
+            if t is None:
+                continue
+            if decl.size is not None and decl.size < 1:
+                self.report(error("bad-index", f"input {sym.name!r} must have at least one element", decl.span))
+                continue
+            out.append(InputSpec(sym.name, t.kind, t.dim, decl.size))
+        return out
+
+    def param_decls(self) -> None:
+        for sym in self.r.of_kind("param"):
+            decl = sym.decl
+            assert isinstance(decl, ast.ParamDecl)
+            tmpl, diags = template_of(decl.unit, allow_vars=False)
+            for d in diags:
+                self.report(d)
+            if tmpl is None:
+                continue
+            dim = tmpl.fixed
+            if isinstance(decl.default, ast.Hole):
+                self.params.append(ir.Param(sym.name, dim, None, decl.span))
+                continue
+            value = self.constant(decl.default, {})
+            if value is None:
+                continue
+            if not isinstance(value.value, float) or value.type.kind != "num":
+                self.report(error("type-mismatch", f"param {sym.name!r} needs a number", decl.default.span))
+                continue
+            if value.type.dim != dim:
+                self.report(error("param-dim", f"param {sym.name!r} is declared in {format_dim(dim)} but its "
+                                  f"default is in {format_dim(value.type.dim)}", decl.default.span,
+                                  f"write the default with a unit of dimension {format_dim(dim)}"))
+                continue
+            self.params.append(ir.Param(sym.name, dim, value.value, decl.span))
+
+    def constant(self, e: ast.Expr, env: dict[str, ir.Expr]) -> ir.Const | None:
+        low = self.expr(e, env, None)
+        if low is None:
+            return None
+        if not isinstance(low, ir.Const):
+            self.report(error("type-mismatch", "a constant is needed here", e.span))
+            return None
+        return low
+
+    # ------------------------------------------------------------------ expressions
+    def expr(self, e: ast.Expr, env: dict[str, ir.Expr], expected: ir.Type | None) -> ir.Expr | None:
+        match e:
+            case ast.Num(text=text, unit=unit, span=span):
+                value = Fraction(text)
+                if unit is None:
+                    return ir.Const(float(value), ir.NUM, span)
+                u_span = Span(span.file, span.end_line, max(span.col, span.end_col - len(unit)), span.end_line,
+                              span.end_col)
+                u, diag = unit_from_text(unit, u_span)
+                if diag is not None:
+                    self.report(diag)
+                    return None
+                assert u is not None
+                return ir.Const(u.to_si(value), ir.Type("num", u.dim), span)
+            case ast.Bool(value=value, span=span):
+                return ir.Const(value, ir.BOOL, span)
+            case ast.Paren(expr=inner):
+                return self.expr(inner, env, expected)
+            case ast.Hole(span=span):
+                return self.hole(span, expected)
+            case ast.Name(name=name, span=span):
+                return self.name(name, span, env)
+            case ast.UnOp(op=op, operand=operand, span=span):
+                return self.unop(op, operand, span, env, expected)
+            case ast.BinOp(op=op, left=left, right=right, span=span):
+                return self.binop(op, left, right, span, env, expected)
+            case ast.Call(func=func, args=args, span=span):
+                return self.call(func, args, span, env, expected)
+            case ast.VecLit(x=x, y=y, span=span):
+                want = None if expected is None or expected.kind != "vec" else ir.Type("num", expected.dim)
+                lx, ly = self.pair(x, y, env, want)
+                if lx is None or ly is None:
+                    return None
+                for part in (lx, ly):
+                    if part.type.kind != "num":
+                        self.report(error("type-mismatch", f"vec() takes numbers, not {part.type}", part.span))
+                        return None
+                if lx.type.dim != ly.type.dim:
+                    self.report(self.mismatch("vec()", lx, ly, span))
+                    return None
+                return ir.MakeVec(lx, ly, ir.Type("vec", lx.type.dim), span)
+            case ast.Field(expr=inner, name=fname, span=span):
+                low = self.expr(inner, env, None)
+                if low is None:
+                    return None
+                if low.type.kind != "vec":
+                    self.report(error("type-mismatch", f".{fname} needs a vector, not {low.type}", span))
+                    return None
+                if fname not in ("x", "y"):
+                    self.report(error("unknown-name", f"vectors have components .x and .y, not .{fname}", span))
+                    return None
+                axis: Literal[0, 1] = 0 if fname == "x" else 1
+                return ir.Component(low, axis, ir.Type("num", low.type.dim), span)
+            case ast.Index(expr=inner, index=index, span=span):
+                return self.index(inner, index, span, env)
+        raise AssertionError(e)
+
+    def pair(self, a: ast.Expr, b: ast.Expr, env: dict[str, ir.Expr],
+             expected: ir.Type | None) -> tuple[ir.Expr | None, ir.Expr | None]:
+        """Lower two operands whose types must agree: a hole on one side takes the other side's type."""
+        if isinstance(_strip(a), ast.Hole) and not isinstance(_strip(b), ast.Hole):
+            lb = self.expr(b, env, expected)
+            la = self.expr(a, env, lb.type if lb is not None else expected)
+            return la, lb
+        la = self.expr(a, env, expected)
+        lb = self.expr(b, env, la.type if la is not None and isinstance(_strip(b), ast.Hole) else expected)
+        return la, lb
+
+    def hole(self, span: Span, expected: ir.Type | None) -> ir.Expr | None:
+        if expected is None:
+            self.report(error("uninferable-hole", "cannot infer what this `??` stands for", span,
+                              "compare it with a value of known unit (`norm(p) < ??`), or declare a named "
+                              "`param NAME: UNIT = ??;` and use that"))
+            return None
+        if expected.kind == "bool":
+            self.pred_holes += 1
+            return ir.PredHole(self.pred_holes, ir.BOOL, span)
+        if expected.kind == "vec":
+            self.report(error("uninferable-hole", "a `??` stands for a number or a predicate, not a vector", span))
+            return None
+        name = f"hole{sum(p.anonymous for p in self.params) + 1}"
+        while name in self.r.symbols or any(p.name == name for p in self.params):
+            name += "_"
+        self.params.append(ir.Param(name, expected.dim, None, span, anonymous=True))
+        return ir.ParamRef(name, ir.Type("num", expected.dim), span)
+
+    def name(self, name: str, span: Span, env: dict[str, ir.Expr]) -> ir.Expr | None:
+        if name in env:
+            bound = env[name]
+            return bound
+        sym = self.r.symbols.get(name)
+        if sym is None:
+            known = [*env, *self.r.symbols]
+            close = difflib.get_close_matches(name, known, n=1)
+            self.report(error("unknown-name", f"unknown name {name!r}", span,
+                              *([f"did you mean {close[0]!r}?"] if close else [])))
+            return None
+        match sym.kind:
+            case "input":
+                decl = sym.decl
+                assert isinstance(decl, ast.InputDecl)
+                t = self.concrete(decl.type)
+                if t is None:
+                    return None
+                if decl.size is not None:
+                    self.report(error("bad-index", f"input {name!r} is an array of {decl.size}; index it",
+                                      span, f"e.g. {name}[0]"))
+                    return None
+                return ir.InputRef(name, None, t, span)
+            case "param":
+                for p in self.params:
+                    if p.name == name:
+                        return ir.ParamRef(name, ir.Type("num", p.dim), span)
+                return None  # its declaration had an error, already reported
+            case "action" | "fn" | "extern":
+                what = {"action": "an action", "fn": "a function", "extern": "a function"}[sym.kind]
+                self.report(error("not-a-value", f"{name!r} is {what}, not a value", span))
+                return None
+        raise AssertionError(sym.kind)
+
+    def index(self, inner: ast.Expr, index: ast.Expr, span: Span, env: dict[str, ir.Expr]) -> ir.Expr | None:
+        base = _strip(inner)
+        sym = self.r.symbols.get(base.name) if isinstance(base, ast.Name) and base.name not in env else None
+        decl = sym.decl if sym is not None else None
+        if not isinstance(decl, ast.InputDecl) or decl.size is None:
+            self.report(error("bad-index", "only array inputs can be indexed", inner.span))
+            return None
+        low = self.expr(index, env, ir.NUM)
+        if low is None:
+            return None
+        if not (isinstance(low, ir.Const) and isinstance(low.value, float) and low.type == ir.NUM
+                and low.value.is_integer()):
+            self.report(error("bad-index", "an index must be a constant whole number", index.span))
+            return None
+        i = int(low.value)
+        if not 0 <= i < decl.size:
+            self.report(error("bad-index", f"index {i} is out of range for {decl.name.name}[{decl.size}]",
+                              index.span, f"valid indices are 0 to {decl.size - 1}"))
+            return None
+        t = self.concrete(decl.type)
+        return None if t is None else ir.InputRef(decl.name.name, i, t, span)
+
+    def unop(self, op: str, operand: ast.Expr, span: Span, env: dict[str, ir.Expr],
+             expected: ir.Type | None) -> ir.Expr | None:
+        if op == "!":
+            low = self.expr(operand, env, ir.BOOL)
+            if low is None:
+                return None
+            if low.type.kind != "bool":
+                self.report(error("type-mismatch", f"`!` needs a bool, not {low.type}", span))
+                return None
+            return ir.Not(low, ir.BOOL, span)
+        low = self.expr(operand, env, expected)
+        if low is None:
+            return None
+        if low.type.kind == "bool":
+            self.report(error("type-mismatch", "unary `-` needs a number or a vector, not bool", span))
+            return None
+        if isinstance(low, ir.Const) and isinstance(low.value, float):
+            return ir.Const(-low.value, low.type, span)  # a negative literal stays a constant
+        return ir.Neg(low, low.type, span)
+
+    def mismatch(self, what: str, left: ir.Expr, right: ir.Expr, span: Span) -> Diagnostic:
+        if left.type.kind != right.type.kind:
+            return error("type-mismatch", f"{what} needs operands of one kind", span,
+                         f"left side is {left.type}, right side is {right.type}")
+        return error("dim-mismatch", f"{what} needs operands of the same dimension", span,
+                     f"left side is {format_dim(left.type.dim)}, right side is {format_dim(right.type.dim)}")
+
+    def binop(self, op: str, left: ast.Expr, right: ast.Expr, span: Span, env: dict[str, ir.Expr],
+              expected: ir.Type | None) -> ir.Expr | None:
+        if op in ("&&", "||"):
+            la, lb = self.expr(left, env, ir.BOOL), self.expr(right, env, ir.BOOL)
+            if la is None or lb is None:
+                return None
+            for side in (la, lb):
+                if side.type.kind != "bool":
+                    self.report(error("type-mismatch", f"`{op}` needs bools, not {side.type}", side.span))
+                    return None
+            return ir.Logic(cast(Literal["&&", "||"], op), la, lb, ir.BOOL, span)
+        if op in _CMP:
+            la, lb = self.pair(left, right, env, None)
+            if la is None or lb is None:
+                return None
+            ok_bool = op in ("==", "!=") and la.type.kind == lb.type.kind == "bool"
+            if not ok_bool:
+                if la.type.kind != "num" or lb.type.kind != "num":
+                    kinds = "numbers (or, with == and !=, two bools)"
+                    self.report(error("type-mismatch", f"`{op}` compares {kinds}", span,
+                                      f"left side is {la.type}, right side is {lb.type}"))
+                    return None
+                if la.type.dim != lb.type.dim:
+                    self.report(self.mismatch(f"`{op}`", la, lb, span))
+                    return None
+            return ir.Compare(cast(Literal["<", "<=", ">", ">=", "==", "!="], op), la, lb, ir.BOOL, span)
+        if op == "^":
+            return self.power(left, right, span, env)
+        return self.arith(op, left, right, span, env, expected)
+
+    def arith(self, op: str, left: ast.Expr, right: ast.Expr, span: Span, env: dict[str, ir.Expr],
+              expected: ir.Type | None) -> ir.Expr | None:
+        if op in ("+", "-"):
+            la, lb = self.pair(left, right, env, expected)
+        else:
+            la, lb = self.scaled(op, left, right, env, expected)
+        if la is None or lb is None:
+            return None
+        ka, kb = la.type.kind, lb.type.kind
+        if "bool" in (ka, kb):
+            self.report(error("type-mismatch", f"`{op}` needs numbers or vectors, not bool", span))
+            return None
+        if op in ("+", "-"):
+            if ka != kb or la.type.dim != lb.type.dim:
+                self.report(self.mismatch(f"`{op}`", la, lb, span))
+                return None
+            t = la.type
+        elif op == "*":
+            if ka == kb == "vec":
+                self.report(error("type-mismatch", "`*` of two vectors is not defined", span,
+                                  "use dot(a, b) or cross(a, b)"))
+                return None
+            t = ir.Type("vec" if "vec" in (ka, kb) else "num", la.type.dim * lb.type.dim)
+        else:
+            if kb == "vec":
+                self.report(error("type-mismatch", "`/` by a vector is not defined", span,
+                                  "divide a vector by a number, or use norm()"))
+                return None
+            t = ir.Type(ka, la.type.dim / lb.type.dim)
+        return ir.Arith(cast(Literal["+", "-", "*", "/"], op), la, lb, t, span)
+
+    def scaled(self, op: str, left: ast.Expr, right: ast.Expr, env: dict[str, ir.Expr],
+               expected: ir.Type | None) -> tuple[ir.Expr | None, ir.Expr | None]:
+        """Operands of `*` and `/`: a hole on one side is inferred from the other and the expected result."""
+        hole_left, hole_right = isinstance(_strip(left), ast.Hole), isinstance(_strip(right), ast.Hole)
+        if hole_left == hole_right:
+            return self.expr(left, env, None), self.expr(right, env, None)
+        known = self.expr(right if hole_left else left, env, None)
+        want: ir.Type | None = None
+        if known is not None and expected is not None and expected.kind == "num" and known.type.kind == "num":
+            if op == "*":
+                want = ir.Type("num", expected.dim / known.type.dim)
+            else:
+                want = ir.Type("num", expected.dim * known.type.dim if hole_left else known.type.dim / expected.dim)
+        hole = self.expr(left if hole_left else right, env, want)
+        return (hole, known) if hole_left else (known, hole)
+
+    def power(self, left: ast.Expr, right: ast.Expr, span: Span, env: dict[str, ir.Expr]) -> ir.Expr | None:
+        k = _rational(right)
+        if k is None:
+            self.report(error("bad-exponent", "the exponent of `^` must be a constant number", right.span,
+                              "e.g. x ^ 2, x ^ -1, x ^ (1/2)"))
+            return None
+        base = self.expr(left, env, None)
+        if base is None:
+            return None
+        if base.type.kind != "num":
+            self.report(error("type-mismatch", f"`^` needs a number, not {base.type}", span))
+            return None
+        t = ir.Type("num", base.type.dim**k)
+        return ir.Pow(base, k, t, span)
+
+    def call(self, func: str, args: tuple[ast.Expr, ...], span: Span, env: dict[str, ir.Expr],
+             expected: ir.Type | None) -> ir.Expr | None:
+        sym = self.r.symbols.get(func)
+        if sym is None or sym.kind not in ("fn", "extern"):
+            close = difflib.get_close_matches(func, [s.name for s in self.r.symbols.values()
+                                                     if s.kind in ("fn", "extern")], n=1)
+            what = "unknown function" if sym is None else f"{func!r} is {'an' if sym.kind == 'input' else 'a'} " \
+                   f"{sym.kind}, not a function; unknown function"
+            self.report(error("unknown-name", f"{what} {func!r}", span,
+                              *([f"did you mean {close[0]!r}?"] if close else [])))
+            return None
+        sig = self.signature(sym)
+        if sig is None:
+            return None
+        params, ret = sig
+        if len(args) != len(params):
+            self.report(error("arity", f"{func}() takes {len(params)} argument{'s' * (len(params) != 1)}, "
+                              f"given {len(args)}", span))
+            return None
+        lowered = self.unify_args(func, args, params, ret, span, env, expected)
+        if lowered is None:
+            return None
+        low_args, binding = lowered
+        ret_dim = ret.dim.substitute(binding)
+        if ret_dim is None:
+            self.report(error("uninferable-hole", f"cannot infer the dimension of {func}()'s result", span))
+            return None
+        rtype = ir.Type(ret.kind, ret_dim)
+        if sym.kind == "extern":
+            if func not in PRIMS:
+                self.report(error("bad-extern", f"no backend implements extern fn {func!r}", span,
+                                  "known primitives: " + ", ".join(sorted(PRIMS))))
+                return None
+            return ir.Prim(func, tuple(low_args), rtype, span)
+        return self.inline(sym, low_args, rtype, span)
+
+    def unify_args(self, func: str, args: tuple[ast.Expr, ...], params: tuple[SigType, ...], ret: SigType,
+                   span: Span, env: dict[str, ir.Expr],
+                   expected: ir.Type | None) -> tuple[list[ir.Expr], dict[str, Dim]] | None:
+        binding: dict[str, Dim] = {}
+        low: list[ir.Expr | None] = [None] * len(args)
+        holes = [i for i, a in enumerate(args) if isinstance(_strip(a), ast.Hole)]
+        for i, a in enumerate(args):
+            if i not in holes:
+                low[i] = self.expr(a, env, None)
+        if any(low[i] is None for i in range(len(args)) if i not in holes):
+            return None
+        # Bind dimension variables from the known arguments, then from the expected result.
+        progress = True
+        while progress:
+            progress = False
+            for i, p in enumerate(params):
+                arg = low[i]
+                if arg is not None and _bind(p.dim, arg.type.dim, binding):
+                    progress = True
+            if expected is not None and expected.kind == ret.kind and _bind(ret.dim, expected.dim, binding):
+                progress = True
+        for i in holes:
+            dim = params[i].dim.substitute(binding)
+            low[i] = self.expr(args[i], env, None if dim is None else ir.Type(params[i].kind, dim))
+            if low[i] is None:
+                return None
+        out = cast(list[ir.Expr], low)
+        for i, (p, arg) in enumerate(zip(params, out)):
+            want = p.dim.substitute(binding)
+            if arg.type.kind != p.kind:
+                self.report(error("type-mismatch", f"argument {i + 1} of {func}() must be {p.kind}, "
+                                  f"not {arg.type}", arg.span))
+                return None
+            if p.kind == "bool":
+                continue
+            angle_ok = want == ANGLE and arg.type.dim == DIMENSIONLESS  # radians are pure numbers too
+            if want is not None and want != arg.type.dim and not angle_ok:
+                self.report(error("dim-mismatch", f"argument {i + 1} of {func}() has the wrong dimension",
+                                  arg.span, f"expected {format_dim(want)}, found {format_dim(arg.type.dim)}"))
+                return None
+        return out, binding
+
+    def inline(self, sym: Symbol, args: list[ir.Expr], rtype: ir.Type, span: Span) -> ir.Expr | None:
+        decl = sym.decl
+        assert isinstance(decl, ast.FnDecl)
+        if sym.name in self.inlining:
+            self.report(error("recursive-fn", f"fn {sym.name!r} calls itself", span,
+                              "fn helpers are inlined, so they cannot be recursive"))
+            return None
+        self.inlining.append(sym.name)
+        try:
+            env = {p.name.name: a for p, a in zip(decl.params, args)}
+            body = self.expr(decl.body, env, rtype)
+        finally:
+            self.inlining.pop()
+        if body is None:
+            return None
+        if body.type != rtype:
+            self.report(error("dim-mismatch" if body.type.kind == rtype.kind else "type-mismatch",
+                              f"fn {sym.name!r} returns {body.type}, but its signature says {rtype}", decl.body.span))
+            return None
+        return body
+
+    def check_fn_bodies(self) -> None:
+        """Check every non-generic `fn` once, so errors show even in helpers nobody calls."""
+        for sym in self.r.of_kind("fn"):
+            decl = sym.decl
+            assert isinstance(decl, ast.FnDecl)
+            sig = self.signature(sym)
+            if sig is None or any(p.dim.vars for p in sig[0]) or sig[1].dim.vars:
+                continue
+            args: list[ir.Expr] = [ir.InputRef(f"<{p.name.name}>", None, ir.Type(s.kind, s.dim.fixed), p.span)
+                                   for p, s in zip(decl.params, sig[0])]
+            self.inline(sym, args, ir.Type(sig[1].kind, sig[1].dim.fixed), decl.span)
+
+    # ------------------------------------------------------------------ the policy
+    def rules(self) -> list[ir.Rule]:
+        out: list[ir.Rule] = []
+        settled: dict[str, Span] = {}  # source action → the `when true` line after which nothing is reached
+        for module in self.r.modules:
+            for decl in module.decls:
+                if not isinstance(decl, ast.FromBlock):
+                    continue
+                for rule in decl.rules:
+                    pred = self.expr(rule.pred, {}, ir.BOOL)
+                    if pred is None:
+                        continue
+                    if pred.type.kind != "bool":
+                        self.report(error("type-mismatch", f"a `when` predicate must be bool, not {pred.type}",
+                                          rule.pred.span))
+                        continue
+                    const = _const_bool(pred)
+                    if const is False:
+                        self.report(warning("unreachable", f"`to {rule.target.name}` can never be taken: its "
+                                            "predicate is always false", rule.span))
+                    for src in decl.sources:
+                        if src.name in settled:
+                            self.report(warning("unreachable", f"`to {rule.target.name}` from {src.name} is never "
+                                                "reached: an earlier line always holds", rule.span))
+                        out.append(ir.Rule(src.name, rule.target.name, pred, rule.span.line, rule.span,
+                                           rule.pred.span))
+                        if const is True:
+                            settled.setdefault(src.name, rule.span)
+        return out
+
+
+def _strip(e: ast.Expr) -> ast.Expr:
+    while isinstance(e, ast.Paren):
+        e = e.expr
+    return e
+
+
+def _rational(e: ast.Expr) -> Fraction | None:
+    """A constant exponent: a plain number, negated, parenthesized, or a quotient of those."""
+    e = _strip(e)
+    match e:
+        case ast.Num(text=text, unit=None):
+            return Fraction(text)
+        case ast.UnOp(op="-", operand=inner):
+            k = _rational(inner)
+            return None if k is None else -k
+        case ast.BinOp(op="/", left=a, right=b):
+            ka, kb = _rational(a), _rational(b)
+            return None if ka is None or kb is None or kb == 0 else ka / kb
+    return None
+
+
+def _bind(tmpl: DimTemplate, actual: Dim, binding: dict[str, Dim]) -> bool:
+    """Bind the one unbound variable of `tmpl` so that it equals `actual`; True if something was bound."""
+    unbound = [(n, k) for n, k in tmpl.vars if n not in binding]
+    if len(unbound) != 1:
+        return False
+    name, k = unbound[0]
+    rest = DimTemplate(tmpl.fixed, tuple((n, e) for n, e in tmpl.vars if n != name)).substitute(binding)
+    assert rest is not None
+    binding[name] = (actual / rest) ** (1 / k)
+    return True
+
+
+def _const_bool(e: ir.Expr) -> bool | None:
+    match e:
+        case ir.Const(value=bool() as v):
+            return v
+        case ir.Not(operand=inner):
+            v = _const_bool(inner)
+            return None if v is None else not v
+        case ir.Logic(op=op, left=a, right=b):
+            va, vb = _const_bool(a), _const_bool(b)
+            if op == "&&":
+                return False if False in (va, vb) else (True if va is vb is True else None)
+            return True if True in (va, vb) else (False if va is vb is False else None)
+    return None
+
+
+def lower(resolved: Resolved) -> Lowered:
+    """Check dimensions and types of a resolved program; on success, its typed IR policy."""
+    c = _Checker(resolved)
+    inputs = c.inputs()
+    c.param_decls()
+    c.check_fn_bodies()
+    rules = c.rules()
+    diags = c.diags
+    if any(d.is_error for d in [*resolved.diagnostics, *diags]):
+        return Lowered(None, diags, c.pred_holes)
+    domain = Domain(resolved.domain_name, tuple(resolved.actions), tuple(inputs))
+    path = resolved.root.path if resolved.root is not None else "<string>"
+    return Lowered(ir.Policy(domain, tuple(c.params), tuple(rules), path), diags, c.pred_holes)

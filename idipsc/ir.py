@@ -1,0 +1,199 @@
+"""The typed core IR: names resolved, `fn` helpers inlined, literals in SI, a type on every node.
+
+Every evaluator (interpreter, vectorized scoring, emitted Python and C, the simulator's runner) works on
+this IR, never on the surface AST, so they cannot disagree about what a name or a literal means.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Literal
+
+from idipsc.domain import Domain
+from idipsc.span import NOWHERE, Span
+from idipsc.units import DIMENSIONLESS, Dim, format_dim
+
+Kind = Literal["num", "vec", "bool"]
+
+
+@dataclass(frozen=True, slots=True)
+class Type:
+    kind: Kind
+    dim: Dim = DIMENSIONLESS
+
+    def __str__(self) -> str:
+        if self.kind == "bool":
+            return "bool"
+        return f"{self.kind}[{format_dim(self.dim)}]"
+
+
+BOOL = Type("bool")
+NUM = Type("num")
+
+
+@dataclass(frozen=True, slots=True)
+class Const:
+    """A constant: float for num, bool for bool, (x, y) for vec; numbers in SI units."""
+
+    value: float | bool | tuple[float, float]
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class InputRef:
+    """An input, or one element `name[index]` of an array input."""
+
+    name: str
+    index: int | None
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class ParamRef:
+    name: str
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class PredHole:
+    """A predicate hole `??` in a boolean position; `id` numbers holes in source order."""
+
+    id: int
+    type: Type = BOOL
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Neg:
+    operand: Expr
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Not:
+    operand: Expr
+    type: Type = BOOL
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Arith:
+    """`+ - * /` on numbers, vectors, and number×vector as the dimension rules allow."""
+
+    op: Literal["+", "-", "*", "/"]
+    left: Expr
+    right: Expr
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Pow:
+    base: Expr
+    exponent: Fraction
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Compare:
+    op: Literal["<", "<=", ">", ">=", "==", "!="]
+    left: Expr
+    right: Expr
+    type: Type = BOOL
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Logic:
+    op: Literal["&&", "||"]
+    left: Expr
+    right: Expr
+    type: Type = BOOL
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Component:
+    """`v.x` (axis 0) or `v.y` (axis 1)."""
+
+    operand: Expr
+    axis: Literal[0, 1]
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class MakeVec:
+    x: Expr
+    y: Expr
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Prim:
+    """A call of an `extern fn` primitive (idipsc.prims gives each its meaning in every backend)."""
+
+    name: str
+    args: tuple[Expr, ...]
+    type: Type
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+Expr = Const | InputRef | ParamRef | PredHole | Neg | Not | Arith | Pow | Compare | Logic | Component | MakeVec | Prim
+
+
+@dataclass(frozen=True, slots=True)
+class Param:
+    """A tunable parameter; `default` None marks a named parameter hole (`param p: m = ??;`)."""
+
+    name: str
+    dim: Dim
+    default: float | None
+    span: Span = field(default=NOWHERE, compare=False)
+    anonymous: bool = False  # made from a `??` in a numeric position rather than declared by name
+
+
+@dataclass(frozen=True, slots=True)
+class Rule:
+    """One transition `from source: to target when pred`, with where it stands in the source text.
+
+    `line` is the `to` line's line number (the key fault localization reports), and `pred_span` the span of
+    the predicate as written, which repair replaces when it rewrites this rule.
+    """
+
+    source: str
+    target: str
+    pred: Expr
+    line: int
+    span: Span = field(default=NOWHERE, compare=False)
+    pred_span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Policy:
+    """A whole checked program: its domain, parameters and transition rules in file order."""
+
+    domain: Domain
+    params: tuple[Param, ...]
+    rules: tuple[Rule, ...]
+    path: str = field(default="<string>", compare=False)
+
+    def rules_from(self, action: str) -> tuple[Rule, ...]:
+        return tuple(r for r in self.rules if r.source == action)
+
+    def param(self, name: str) -> Param | None:
+        for p in self.params:
+            if p.name == name:
+                return p
+        return None
+
+    def default_params(self) -> dict[str, float]:
+        """Defaults of every param that has one (holes have none)."""
+        return {p.name: p.default for p in self.params if p.default is not None}

@@ -1,0 +1,282 @@
+"""Text → surface AST. The only module that sees lark trees; deep nesting never recurses in Python."""
+
+from __future__ import annotations
+
+import functools
+import threading
+from typing import Any
+
+from lark import Lark, Token, Transformer_NonRecursive, Tree, v_args
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark.tree import Meta
+
+from idipsc import ast
+from idipsc.diagnostics import Diagnostic, ProgramError, error
+from idipsc.resources import grammar_text
+from idipsc.span import Span
+
+# Readable names for the terminals lark reports in "expected …" lists.
+_TERMINAL_NAMES = {
+    "SEMICOLON": "';'",
+    "COMMA": "','",
+    "COLON": "':'",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "LSQB": "'['",
+    "RSQB": "']'",
+    "LBRACE": "'{'",
+    "RBRACE": "'}'",
+    "EQUAL": "'='",
+    "DOT": "'.'",
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "INT": "an integer",
+    "SIGNED_INT": "an integer",
+    "UNIT": "a unit",
+    "STRING": "a quoted path",
+    "DIMVAR": "a dimension variable",
+    "CMP": "a comparison",
+    "OR": "'||'",
+    "AND": "'&&'",
+    "PLUS": "'+'",
+    "MINUS": "'-'",
+    "STAR": "'*'",
+    "SLASH": "'/'",
+    "CARET": "'^'",
+    "BANG": "'!'",
+    "QMARK": "'??'",
+    "$END": "end of file",
+}
+
+
+class _CommentSink(threading.local):
+    """Where the lexer puts comments of the parse under way (lark calls back on ignored terminals too)."""
+
+    tokens: list[Token]
+
+    def __init__(self) -> None:
+        self.tokens = []
+
+    def add(self, tok: Token) -> Token:
+        self.tokens.append(tok)
+        return tok
+
+
+_comment_sink = _CommentSink()
+
+
+@functools.cache
+def _parser() -> Lark:
+    return Lark(
+        grammar_text(),
+        parser="lalr",
+        lexer="contextual",
+        propagate_positions=True,
+        maybe_placeholders=True,
+        lexer_callbacks={"COMMENT": _comment_sink.add},
+    )
+
+
+class _SpanMaker:
+    def __init__(self, file: str) -> None:
+        self.file = file
+
+    def meta(self, meta: Meta) -> Span:
+        if getattr(meta, "empty", True):
+            return Span(self.file, 0, 0, 0, 0)
+        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column, meta.start_pos, meta.end_pos)
+
+    def token(self, tok: Token) -> Span:
+        line = tok.line or 0
+        col = tok.column or 0
+        return Span(
+            self.file,
+            line,
+            col,
+            tok.end_line or line,
+            tok.end_column or col + len(tok),
+            tok.start_pos or 0,
+            tok.end_pos or 0,
+        )
+
+
+@v_args(meta=True)
+class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
+    """One method per grammar rule, each building the AST class of the same name."""
+
+    def __init__(self, file: str) -> None:
+        super().__init__()
+        self.s = _SpanMaker(file)
+
+    # --- declarations
+    def start(self, meta: Meta, children: list[Any]) -> tuple[ast.Decl, ...]:
+        return tuple(children)
+
+    def ident(self, meta: Meta, children: list[Token]) -> ast.Ident:
+        return ast.Ident(str(children[0]), self.s.token(children[0]))
+
+    def use(self, meta: Meta, children: list[Token]) -> ast.Use:
+        tok = children[0]
+        if tok.type == "STRING":
+            return ast.Use(str(tok)[1:-1], True, self.s.meta(meta))
+        return ast.Use(str(tok), False, self.s.meta(meta))
+
+    def domain_decl(self, meta: Meta, children: list[ast.Ident]) -> ast.DomainDecl:
+        return ast.DomainDecl(children[0], self.s.meta(meta))
+
+    def action_decl(self, meta: Meta, children: list[ast.Ident]) -> ast.ActionDecl:
+        return ast.ActionDecl(tuple(children), self.s.meta(meta))
+
+    def input_decl(self, meta: Meta, children: list[Any]) -> ast.InputDecl:
+        name, size, typ = children
+        return ast.InputDecl(name, None if size is None else int(size), typ, self.s.meta(meta))
+
+    def param_decl(self, meta: Meta, children: list[Any]) -> ast.ParamDecl:
+        name, unit, default = children
+        return ast.ParamDecl(name, unit, default, self.s.meta(meta))
+
+    def neg_literal(self, meta: Meta, children: list[Any]) -> ast.UnOp:
+        return ast.UnOp("-", children[1], self.s.meta(meta))
+
+    def fn_param(self, meta: Meta, children: list[Any]) -> ast.FnParam:
+        return ast.FnParam(children[0], children[1], self.s.meta(meta))
+
+    def fn_decl(self, meta: Meta, children: list[Any]) -> ast.FnDecl:
+        name, *params, ret, body = children
+        return ast.FnDecl(name, tuple(p for p in params if p is not None), ret, body, self.s.meta(meta))
+
+    def extern_fn(self, meta: Meta, children: list[Any]) -> ast.ExternFn:
+        name, *params, ret = children
+        return ast.ExternFn(name, tuple(p for p in params if p is not None), ret, self.s.meta(meta))
+
+    def from_block(self, meta: Meta, children: list[Any]) -> ast.FromBlock:
+        sources = tuple(c for c in children if isinstance(c, ast.Ident))
+        rules = tuple(c for c in children if isinstance(c, ast.Rule))
+        return ast.FromBlock(sources, rules, self.s.meta(meta))
+
+    def rule(self, meta: Meta, children: list[Any]) -> ast.Rule:
+        return ast.Rule(children[0], children[1], self.s.meta(meta))
+
+    # --- types and units
+    def num_type(self, meta: Meta, children: list[Any]) -> ast.NumType:
+        return ast.NumType(children[0] if children else None, self.s.meta(meta))
+
+    def vec_type(self, meta: Meta, children: list[Any]) -> ast.VecType:
+        return ast.VecType(children[0] if children else None, self.s.meta(meta))
+
+    def bool_type(self, meta: Meta, children: list[Any]) -> ast.BoolType:
+        return ast.BoolType(self.s.meta(meta))
+
+    def unit_sym(self, meta: Meta, children: list[Token]) -> ast.UnitSym:
+        return ast.UnitSym(str(children[0]), self.s.token(children[0]))
+
+    def dim_var(self, meta: Meta, children: list[Token]) -> ast.DimVar:
+        return ast.DimVar(str(children[0])[1:], self.s.token(children[0]))
+
+    def unit_one(self, meta: Meta, children: list[Any]) -> ast.UnitOne:
+        return ast.UnitOne(self.s.meta(meta))
+
+    def unit_mul(self, meta: Meta, children: list[Any]) -> ast.UnitMul:
+        return ast.UnitMul(children[0], children[1], self.s.meta(meta))
+
+    def unit_div(self, meta: Meta, children: list[Any]) -> ast.UnitDiv:
+        return ast.UnitDiv(children[0], children[1], self.s.meta(meta))
+
+    def unit_pow(self, meta: Meta, children: list[Any]) -> ast.UnitPow:
+        return ast.UnitPow(children[0], children[1], self.s.meta(meta))
+
+    def unit_exponent(self, meta: Meta, children: list[Token]) -> str:
+        return "".join(str(c) for c in children if str(c) not in "()")
+
+    # --- expressions
+    def bin_op(self, meta: Meta, children: list[Any]) -> ast.BinOp:
+        left, op, right = children
+        return ast.BinOp(str(op), left, right, self.s.meta(meta))
+
+    def un_op(self, meta: Meta, children: list[Any]) -> ast.UnOp:
+        return ast.UnOp(str(children[0]), children[1], self.s.meta(meta))
+
+    def field(self, meta: Meta, children: list[Any]) -> ast.Field:
+        return ast.Field(children[0], str(children[1]), self.s.meta(meta))
+
+    def index(self, meta: Meta, children: list[Any]) -> ast.Index:
+        return ast.Index(children[0], children[1], self.s.meta(meta))
+
+    def true(self, meta: Meta, children: list[Any]) -> ast.Bool:
+        return ast.Bool(True, self.s.meta(meta))
+
+    def false(self, meta: Meta, children: list[Any]) -> ast.Bool:
+        return ast.Bool(False, self.s.meta(meta))
+
+    def name(self, meta: Meta, children: list[Token]) -> ast.Name:
+        return ast.Name(str(children[0]), self.s.token(children[0]))
+
+    def hole(self, meta: Meta, children: list[Any]) -> ast.Hole:
+        return ast.Hole(self.s.meta(meta))
+
+    def paren(self, meta: Meta, children: list[Any]) -> ast.Paren:
+        return ast.Paren(children[0], self.s.meta(meta))
+
+    def call(self, meta: Meta, children: list[Any]) -> ast.Call:
+        func, *args = children
+        return ast.Call(str(func), tuple(a for a in args if a is not None), self.s.meta(meta))
+
+    def vec_lit(self, meta: Meta, children: list[Any]) -> ast.VecLit:
+        return ast.VecLit(children[0], children[1], self.s.meta(meta))
+
+    def literal(self, meta: Meta, children: list[Token | None]) -> ast.Num:
+        number, unit = children
+        assert number is not None
+        return ast.Num(str(number), None if unit is None else str(unit), self.s.meta(meta))
+
+
+def _describe(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of file"
+    return repr(str(tok))
+
+
+def _expected(names: set[str] | frozenset[str]) -> str:
+    shown = sorted({_TERMINAL_NAMES.get(n, repr(n.lower()) if n.isupper() else n) for n in names})
+    if len(shown) > 6:
+        shown = [*shown[:6], "…"]
+    return ", ".join(shown)
+
+
+def _syntax_diagnostic(exc: UnexpectedInput, file: str, text: str) -> Diagnostic:
+    line = exc.line if isinstance(exc.line, int) and exc.line > 0 else text.count("\n") + 1
+    col = exc.column if isinstance(exc.column, int) and exc.column > 0 else 1
+    if isinstance(exc, UnexpectedCharacters):
+        char = text[exc.pos_in_stream] if 0 <= exc.pos_in_stream < len(text) else "?"
+        span = Span(file, line, col, line, col + 1, exc.pos_in_stream, exc.pos_in_stream + 1)
+        return error("unknown-token", f"unexpected character {char!r}", span,
+                     f"expected {_expected(exc.allowed)}" if exc.allowed else "no token starts here")
+    if isinstance(exc, UnexpectedToken):
+        tok = exc.token
+        width = max(1, len(str(tok))) if tok.type != "$END" else 1
+        span = Span(file, line, col, line, col + width)
+        expected = set(exc.expected)
+        notes = [f"expected {_expected(expected)}"]
+        if "SEMICOLON" in expected:
+            notes.append("a declaration or `to` line ends with ';'")
+        return error("syntax", f"unexpected {_describe(tok)}", span, *notes)
+    if isinstance(exc, UnexpectedEOF):
+        span = Span(file, line, col, line, col + 1)
+        return error("syntax", "unexpected end of file", span, f"expected {_expected(set(exc.expected))}")
+    return error("syntax", str(exc).splitlines()[0], Span(file, line, col, line, col + 1))
+
+
+def parse_module(text: str, file: str = "<string>") -> ast.Module:
+    """Parse one file's text. Raises ProgramError with a syntax diagnostic on bad input."""
+    _comment_sink.tokens = []
+    try:
+        tree = _parser().parse(text)
+    except UnexpectedInput as exc:
+        raise ProgramError(_syntax_diagnostic(exc, file, text)) from None
+    finally:
+        comments: list[Token] = _comment_sink.tokens
+        _comment_sink.tokens = []
+    builder = _Builder(file)
+    decls = builder.transform(tree)
+    kept = tuple(ast.Comment(str(c), builder.s.token(c)) for c in comments)
+    return ast.Module(decls, kept, file)

@@ -466,9 +466,9 @@ class _Checker:
             progress = False
             for i, p in enumerate(params):
                 arg = low[i]
-                if arg is not None and _bind(p.dim, arg.type.dim, binding):
+                if arg is not None and p.dim.bind(arg.type.dim, binding):
                     progress = True
-            if expected is not None and expected.kind == ret.kind and _bind(ret.dim, expected.dim, binding):
+            if expected is not None and expected.kind == ret.kind and ret.dim.bind(expected.dim, binding):
                 progress = True
         for i in holes:
             dim = params[i].dim.substitute(binding)
@@ -476,7 +476,7 @@ class _Checker:
             if low[i] is None:
                 return None
         out = cast(list[ir.Expr], low)
-        for i, (p, arg) in enumerate(zip(params, out)):
+        for i, (p, arg) in enumerate(zip(params, out, strict=True)):
             want = p.dim.substitute(binding)
             if arg.type.kind != p.kind:
                 self.report(error("type-mismatch", f"argument {i + 1} of {func}() must be {p.kind}, "
@@ -500,7 +500,7 @@ class _Checker:
             return None
         self.inlining.append(sym.name)
         try:
-            env = {p.name.name: a for p, a in zip(decl.params, args)}
+            env = {p.name.name: a for p, a in zip(decl.params, args, strict=True)}
             body = self.expr(decl.body, env, rtype)
         finally:
             self.inlining.pop()
@@ -521,7 +521,7 @@ class _Checker:
             if sig is None or any(p.dim.vars for p in sig[0]) or sig[1].dim.vars:
                 continue
             args: list[ir.Expr] = [ir.InputRef(f"<{p.name.name}>", None, ir.Type(s.kind, s.dim.fixed), p.span)
-                                   for p, s in zip(decl.params, sig[0])]
+                                   for p, s in zip(decl.params, sig[0], strict=True)]
             self.inline(sym, args, ir.Type(sig[1].kind, sig[1].dim.fixed), decl.span)
 
     # ------------------------------------------------------------------ the policy
@@ -540,7 +540,7 @@ class _Checker:
                         self.report(error("type-mismatch", f"a `when` predicate must be bool, not {pred.type}",
                                           rule.pred.span))
                         continue
-                    const = _const_bool(pred)
+                    const = ir.const_bool(pred)
                     if const is False:
                         self.report(warning("unreachable", f"`to {rule.target.name}` can never be taken: its "
                                             "predicate is always false", rule.span))
@@ -573,33 +573,6 @@ def _rational(e: ast.Expr) -> Fraction | None:
         case ast.BinOp(op="/", left=a, right=b):
             ka, kb = _rational(a), _rational(b)
             return None if ka is None or kb is None or kb == 0 else ka / kb
-    return None
-
-
-def _bind(tmpl: DimTemplate, actual: Dim, binding: dict[str, Dim]) -> bool:
-    """Bind the one unbound variable of `tmpl` so that it equals `actual`; True if something was bound."""
-    unbound = [(n, k) for n, k in tmpl.vars if n not in binding]
-    if len(unbound) != 1:
-        return False
-    name, k = unbound[0]
-    rest = DimTemplate(tmpl.fixed, tuple((n, e) for n, e in tmpl.vars if n != name)).substitute(binding)
-    assert rest is not None
-    binding[name] = (actual / rest) ** (1 / k)
-    return True
-
-
-def _const_bool(e: ir.Expr) -> bool | None:
-    match e:
-        case ir.Const(value=bool() as v):
-            return v
-        case ir.Not(operand=inner):
-            v = _const_bool(inner)
-            return None if v is None else not v
-        case ir.Logic(op=op, left=a, right=b):
-            va, vb = _const_bool(a), _const_bool(b)
-            if op == "&&":
-                return False if False in (va, vb) else (True if va is vb is True else None)
-            return True if True in (va, vb) else (False if va is vb is False else None)
     return None
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import assert_never
+from typing import Any, assert_never
 
 from idipsc import ir
 from idipsc.prims import PRIMS, Vec, exponent_value, ieee_div, ieee_pow
@@ -16,15 +16,14 @@ class HoleError(ValueError):
 
 
 def _state_value(state: Mapping[str, object], ref: ir.InputRef) -> Value:
-    raw = state[ref.name]
+    raw: Any = state[ref.name]  # JSON-shaped: a number, a bool, [x, y], or a list of those
     if ref.index is not None:
-        raw = raw[ref.index]  # type: ignore[index]
+        raw = raw[ref.index]
     if ref.type.kind == "vec":
-        x, y = raw  # type: ignore[misc]
-        return (float(x), float(y))
+        return (float(raw[0]), float(raw[1]))
     if ref.type.kind == "bool":
         return bool(raw)
-    return float(raw)  # type: ignore[arg-type]
+    return float(raw)
 
 
 def evaluate(e: ir.Expr, state: Mapping[str, object], params: Mapping[str, float]) -> Value:
@@ -50,7 +49,7 @@ def evaluate(e: ir.Expr, state: Mapping[str, object], params: Mapping[str, float
         case ir.Arith(op=op, left=left, right=right):
             return _arith(op, evaluate(left, state, params), evaluate(right, state, params))
         case ir.Pow(base=base, exponent=k):
-            return ieee_pow(float(evaluate(base, state, params)), exponent_value(k))  # type: ignore[arg-type]
+            return ieee_pow(_num(evaluate(base, state, params)), exponent_value(k))
         case ir.Compare(op=op, left=left, right=right):
             a, b = evaluate(left, state, params), evaluate(right, state, params)
             return _compare(op, a, b)
@@ -65,11 +64,16 @@ def evaluate(e: ir.Expr, state: Mapping[str, object], params: Mapping[str, float
             assert isinstance(v, tuple)
             return v[axis]
         case ir.MakeVec(x=x, y=y):
-            return (float(evaluate(x, state, params)), float(evaluate(y, state, params)))  # type: ignore[arg-type]
+            return (_num(evaluate(x, state, params)), _num(evaluate(y, state, params)))
         case ir.Prim(name=name, args=args):
             return PRIMS[name](*(evaluate(a, state, params) for a in args))
         case _:
             assert_never(e)
+
+
+def _num(v: Value) -> float:
+    assert not isinstance(v, tuple), "the checker lets only numbers reach here"
+    return float(v)
 
 
 def _arith(op: str, a: Value, b: Value) -> Value:
@@ -78,12 +82,12 @@ def _arith(op: str, a: Value, b: Value) -> Value:
             return (a[0] + b[0], a[1] + b[1])
         return (a[0] - b[0], a[1] - b[1])
     if isinstance(a, tuple):
-        s = float(b)
+        s = _num(b)
         return (a[0] * s, a[1] * s) if op == "*" else (ieee_div(a[0], s), ieee_div(a[1], s))
     if isinstance(b, tuple):
-        s = float(a)
+        s = _num(a)
         return (s * b[0], s * b[1])
-    x, y = float(a), float(b)
+    x, y = _num(a), _num(b)
     if op == "+":
         return x + y
     if op == "-":
@@ -98,7 +102,7 @@ def _compare(op: str, a: Value, b: Value) -> bool:
         return a == b
     if op == "!=":
         return a != b
-    x, y = float(a), float(b)  # type: ignore[arg-type]
+    x, y = _num(a), _num(b)
     if op == "<":
         return x < y
     if op == "<=":

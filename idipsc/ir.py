@@ -197,3 +197,19 @@ class Policy:
     def default_params(self) -> dict[str, float]:
         """Defaults of every param that has one (holes have none)."""
         return {p.name: p.default for p in self.params if p.default is not None}
+
+
+def const_bool(e: Expr) -> bool | None:
+    """The value of a predicate made of boolean constants only (`true && !false`), else None."""
+    match e:
+        case Const(value=bool() as v):
+            return v
+        case Not(operand=inner):
+            inner_value = const_bool(inner)
+            return None if inner_value is None else not inner_value
+        case Logic(op=op, left=a, right=b):
+            va, vb = const_bool(a), const_bool(b)
+            if op == "&&":
+                return False if False in (va, vb) else (True if va is vb is True else None)
+            return True if True in (va, vb) else (False if va is vb is False else None)
+    return None

@@ -6,7 +6,7 @@ import functools
 import threading
 from typing import Any
 
-from lark import Lark, Token, Transformer_NonRecursive, Tree, v_args
+from lark import Lark, Token, Transformer_NonRecursive, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 from lark.tree import Meta
 
@@ -247,8 +247,9 @@ def _syntax_diagnostic(exc: UnexpectedInput, file: str, text: str) -> Diagnostic
     line = exc.line if isinstance(exc.line, int) and exc.line > 0 else text.count("\n") + 1
     col = exc.column if isinstance(exc.column, int) and exc.column > 0 else 1
     if isinstance(exc, UnexpectedCharacters):
-        char = text[exc.pos_in_stream] if 0 <= exc.pos_in_stream < len(text) else "?"
-        span = Span(file, line, col, line, col + 1, exc.pos_in_stream, exc.pos_in_stream + 1)
+        pos = exc.pos_in_stream if isinstance(exc.pos_in_stream, int) else 0
+        char = text[pos] if 0 <= pos < len(text) else "?"
+        span = Span(file, line, col, line, col + 1, pos, pos + 1)
         return error("unknown-token", f"unexpected character {char!r}", span,
                      f"expected {_expected(exc.allowed)}" if exc.allowed else "no token starts here")
     if isinstance(exc, UnexpectedToken):

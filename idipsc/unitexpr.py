@@ -29,6 +29,17 @@ class DimTemplate:
     def power(self, k: Fraction) -> DimTemplate:
         return DimTemplate(self.fixed**k, tuple((n, e * k) for n, e in self.vars))
 
+    def bind(self, actual: Dim, binding: dict[str, Dim]) -> bool:
+        """Bind the one unbound variable so that this template equals `actual`; True if it bound one."""
+        unbound = [(n, k) for n, k in self.vars if n not in binding]
+        if len(unbound) != 1:
+            return False
+        name, k = unbound[0]
+        rest = DimTemplate(self.fixed, tuple((n, e) for n, e in self.vars if n != name)).substitute(binding)
+        assert rest is not None
+        binding[name] = (actual / rest) ** (1 / k)
+        return True
+
     def substitute(self, binding: dict[str, Dim]) -> Dim | None:
         """The concrete dimension under `binding`, or None if a variable is unbound."""
         out = self.fixed

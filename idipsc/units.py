@@ -65,7 +65,7 @@ def format_dim(dim: Dim) -> str:
     """The SI unit of a dimension, as `.asp` source would write it: `m/s^2`, `1/s`, `1`."""
     num: list[str] = []
     den: list[str] = []
-    for base, k in zip(BASES, dim.exponents()):
+    for base, k in zip(BASES, dim.exponents(), strict=True):
         if k > 0:
             num.append(_power(_BASE_SYMBOL[base], k))
         elif k < 0:

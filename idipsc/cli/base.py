@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
 import tempfile
@@ -61,10 +62,8 @@ def guarded(fn: Callable[P, R]) -> Callable[P, R]:
             reporter = Reporter()
             for d in exc.diagnostics:
                 if d.span is not None and d.span.file not in reporter.sources:
-                    try:
+                    with contextlib.suppress(OSError, UnicodeDecodeError):  # no caret line, still the message
                         reporter.add_source(d.span.file, Path(d.span.file).read_text(encoding="utf-8"))
-                    except (OSError, UnicodeDecodeError):
-                        pass
             reporter.emit(exc.diagnostics)
             sys.exit(exc.exit_code)
         except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):

@@ -21,6 +21,7 @@ CODES: dict[str, str] = {
     "syntax": "the text does not follow the grammar",
     "unknown-token": "a character or word that no token starts with",
     "bad-unit": "a unit symbol that is not known, or a malformed unit expression",
+    "bad-number": "a number literal too large for a 64-bit float",
     # names
     "unknown-name": "a name that is not declared",
     "duplicate": "a name declared twice",
@@ -43,6 +44,7 @@ CODES: dict[str, str] = {
     # inputs other than programs
     "bad-demos": "a demonstration file that cannot be read or does not fit the domain",
     "domain-mismatch": "demonstrations of another domain than the policy's",
+    "bad-pips": "a pips policy folder that cannot be read or has no .asp form",
     # tools
     "has-holes": "a program with holes where a complete program is needed",
 }

@@ -157,7 +157,7 @@ class _Checker:
             case ast.Num(text=text, unit=unit, span=span):
                 value = Fraction(text)
                 if unit is None:
-                    return ir.Const(float(value), ir.NUM, span)
+                    return self.literal(value, DIMENSIONLESS, span)
                 u_span = Span(span.file, span.end_line, max(span.col, span.end_col - len(unit)), span.end_line,
                               span.end_col)
                 u, diag = unit_from_text(unit, u_span)
@@ -165,7 +165,7 @@ class _Checker:
                     self.report(diag)
                     return None
                 assert u is not None
-                return ir.Const(u.to_si(value), ir.Type("num", u.dim), span)
+                return self.literal(u.scale * value, u.dim, span)
             case ast.Bool(value=value, span=span):
                 return ir.Const(value, ir.BOOL, span)
             case ast.Paren(expr=inner):
@@ -208,6 +208,15 @@ class _Checker:
             case ast.Index(expr=inner, index=index, span=span):
                 return self.index(inner, index, span, env)
         raise AssertionError(e)
+
+    def literal(self, si_value: Fraction, dim: Dim, span: Span) -> ir.Const | None:
+        try:
+            value = float(si_value)  # rounded once, to the nearest double
+        except OverflowError:
+            self.report(error("bad-number", "this number is too large for a 64-bit float", span,
+                              "the largest finite value is about 1.8e308"))
+            return None
+        return ir.Const(value, ir.Type("num", dim), span)
 
     def pair(self, a: ast.Expr, b: ast.Expr, env: dict[str, ir.Expr],
              expected: ir.Type | None) -> tuple[ir.Expr | None, ir.Expr | None]:

@@ -7,6 +7,7 @@ from typing import Any, assert_never
 
 from idipsc import ir
 from idipsc.prims import PRIMS, Vec, exponent_value, ieee_div, ieee_pow
+from idipsc.recursion import deep_recursion
 
 Value = float | bool | Vec
 
@@ -115,20 +116,18 @@ def _compare(op: str, a: Value, b: Value) -> bool:
 def step(policy: ir.Policy, current: str, state: Mapping[str, object],
          params: Mapping[str, float] | None = None) -> str:
     """The next action: the first `to` line out of `current` whose predicate holds, else `current`."""
-    values = policy.default_params() if params is None else {**policy.default_params(), **params}
-    for rule in policy.rules:
-        if rule.source == current and evaluate(rule.pred, state, values):
-            return rule.target
-    return current
+    rule = explain(policy, current, state, params)
+    return current if rule is None else rule.target
 
 
 def explain(policy: ir.Policy, current: str, state: Mapping[str, object],
             params: Mapping[str, float] | None = None) -> ir.Rule | None:
     """The rule that fires (None when the action stays), for reports that say why."""
     values = policy.default_params() if params is None else {**policy.default_params(), **params}
-    for rule in policy.rules:
-        if rule.source == current and evaluate(rule.pred, state, values):
-            return rule
+    with deep_recursion():
+        for rule in policy.rules:
+            if rule.source == current and evaluate(rule.pred, state, values):
+                return rule
     return None
 
 

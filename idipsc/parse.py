@@ -267,8 +267,12 @@ def _syntax_diagnostic(exc: UnexpectedInput, file: str, text: str) -> Diagnostic
     return error("syntax", str(exc).splitlines()[0], Span(file, line, col, line, col + 1))
 
 
+@functools.lru_cache(maxsize=128)
 def parse_module(text: str, file: str = "<string>") -> ast.Module:
-    """Parse one file's text. Raises ProgramError with a syntax diagnostic on bad input."""
+    """Parse one file's text. Raises ProgramError with a syntax diagnostic on bad input.
+
+    Cached: the AST is immutable, and repair and synthesis compile the same stdlib modules again and again.
+    """
     _comment_sink.tokens = []
     try:
         tree = _parser().parse(text)

@@ -2,33 +2,17 @@
 
 from __future__ import annotations
 
-import contextlib
-import sys
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from idipsc import ir
 from idipsc.diagnostics import Diagnostic, ProgramError, error
 from idipsc.dims import Lowered, lower
+from idipsc.recursion import deep_recursion
 from idipsc.resolve import Resolved, resolve_file
 
 # The stages `--dump-after` can name, in order.
 STAGES = ("parse", "resolve", "lower")
-
-# Passes recurse over expression trees; 1,000 levels of parentheses must not hit Python's default limit.
-_RECURSION_LIMIT = 20_000
-
-
-@contextlib.contextmanager
-def deep_recursion() -> Iterator[None]:
-    old = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(old, _RECURSION_LIMIT))
-    try:
-        yield
-    finally:
-        sys.setrecursionlimit(old)
-
 
 @dataclass
 class Compilation:

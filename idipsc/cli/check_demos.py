@@ -1,0 +1,131 @@
+"""`idipsc check POLICY DEMOS...`: score a policy on demonstrations, per transition predicate and overall.
+
+The exit status of a successful scoring is 0, whatever the scores: a report is not a failure. Give
+`--fail-under S` to turn it into a gate: exit 4 (EXIT_NO_SOLUTION, "did not meet the score") when the
+satisfaction is below S. Faulty predicates are marked in the report, never an exit status of their own.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+from idipsc import ir
+from idipsc.analysis.localize import Localization, TransitionScore, localize
+from idipsc.cli.base import EXIT_NO_SOLUTION, EXIT_OK, Reporter
+from idipsc.cli.demo_options import demo_options, load_kwargs
+from idipsc.demos.examples import Examples
+from idipsc.demos.load import load_many
+from idipsc.diagnostics import Diagnostic, ProgramError, error
+from idipsc.pipeline import Compilation
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+_SOURCE_WIDTH = 48  # characters of the `to` line shown in the table
+
+
+def _score_options(f: F) -> F:
+    f = click.option("--fail-under", type=click.FloatRange(0.0, 1.0), default=None, metavar="SCORE",
+                     help="exit 4 when the satisfaction on the demonstrations is below SCORE")(f)
+    f = click.option("--tolerance", type=click.IntRange(0), default=3, show_default=True, metavar="K",
+                     help="a switch counts as caught when the policy makes it within ±K steps")(f)
+    f = click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=0.9, show_default=True,
+                     help="a transition predicate scoring below this is reported faulty")(f)
+    return f
+
+
+def demo_score_options(f: F) -> F:
+    """Add the options of demonstration scoring, and the shared demo-reader options, to a click command."""
+    return demo_options(_score_options(f))
+
+
+def _load(paths: Sequence[Path], policy: ir.Policy, options: dict[str, Any],
+          notes: list[Diagnostic]) -> Examples:
+    return load_many(list(paths), policy.domain, notes=notes, **load_kwargs(options))
+
+
+def _source_text(rule: ir.Rule, sources: dict[str, str]) -> str:
+    text = sources.get(rule.span.file)
+    if text is None:
+        return f"to {rule.target} when …"
+    lines = text.splitlines()
+    first = lines[rule.line - 1].strip() if 0 < rule.line <= len(lines) else f"to {rule.target} when …"
+    if rule.span.end_line > rule.span.line:
+        first += " …"
+    return first if len(first) <= _SOURCE_WIDTH else first[: _SOURCE_WIDTH - 1] + "…"
+
+
+def _share(k: int, n: int) -> str:
+    return f"{k}/{n}"
+
+
+def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
+                  demos: Sequence[Path]) -> str:
+    """The human table: one row per `to` line, then the overall scores."""
+    names = ", ".join(str(p) for p in demos)
+    out = [f"{policy.path} on {names}: {loc.examples} examples"]
+    width = max([len(a) for a in policy.domain.actions] + [4])
+    head = (f"  {'from':<{width}}  {'to':<{width}}  {'line':>5}  {'source':<{_SOURCE_WIDTH}}  "
+            f"{'pos':>7} {'neg':>7} {'FP':>6} {'FN':>6}  score")
+    out.append(head)
+
+    def row(t: TransitionScore) -> str:
+        rule = policy.rules[t.rule_index]
+        mark, flag = ("*", "  faulty") if t.faulty else (" ", "")
+        return (f"{mark} {t.source:<{width}}  {t.target:<{width}}  {t.line:>5}  "
+                f"{_source_text(rule, sources):<{_SOURCE_WIDTH}}  {t.positives:>7} {t.negatives:>7} "
+                f"{t.false_positives:>6} {t.false_negatives:>6}  {t.score:.3f}{flag}")
+
+    out.extend(row(t) for t in loc.transitions)
+    if not loc.transitions:
+        out.append("  (the policy has no `to` lines)")
+    faulty = len(loc.faulty)
+    out.append(f"faulty: {faulty} of {len(loc.transitions)} predicates score below {loc.min_score:g}"
+               + (" (marked *)" if faulty else ""))
+    out.append(f"satisfaction {loc.satisfaction:.4f} (always stay {loc.baseline_stay:.4f})")
+    out.append(f"transitions within ±{loc.tolerance} steps: recall {loc.transition_recall:.3f} "
+               f"({_share(loc.caught_switches, loc.demonstrated_switches)} demonstrated switches made), "
+               f"precision {loc.transition_precision:.3f} "
+               f"({_share(loc.matched_policy_switches, loc.policy_switches)} of the policy's switches)")
+    out.append(f"closed loop {loc.closed_loop:.4f}")
+    if loc.missing:
+        listed = ", ".join(f"{m.source} → {m.target} ×{m.count}" for m in loc.missing)
+        out.append(f"unexplained: {loc.unexplained} examples (switches no line can make: {listed})")
+    else:
+        out.append("unexplained: 0 examples")
+    return "\n".join(out)
+
+
+def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path],
+          options: dict[str, Any]) -> int:
+    """Load the demonstrations against the policy's domain, localize faults, print the report.
+
+    Returns the exit code (see the module docstring). Unreadable demonstrations raise InputFileError,
+    which the calling command turns into a diagnostic and exit 3.
+    """
+    lowered = compilation.lowered
+    if lowered is not None and (lowered.pred_holes or lowered.param_holes):
+        raise ProgramError(error("has-holes", f"{compilation.path} has holes (`??`): it cannot be scored on "
+                                 "demonstrations; fill them with `idipsc synth` first", None))
+    fmt = str(options.get("format") or "text")
+    notes: list[Diagnostic] = []
+    examples = _load(demo_paths, policy, options, notes)
+    Reporter(fmt).emit(notes)
+    loc = localize(policy, examples, min_score=float(options.get("min_score", 0.9)),
+                   tolerance=int(options.get("tolerance", 3)))
+    if fmt == "json":
+        body = {"policy": compilation.path, "demos": [str(p) for p in demo_paths], **loc.to_json()}
+        click.echo(json.dumps(body))
+    else:
+        click.echo(format_report(loc, policy, compilation.sources, demo_paths))
+    fail_under = options.get("fail_under")
+    if fail_under is not None and loc.satisfaction < float(fail_under):
+        return EXIT_NO_SOLUTION
+    return EXIT_OK
+
+
+__all__ = ["demo_score_options", "format_report", "score"]

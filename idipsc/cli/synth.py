@@ -1,0 +1,153 @@
+"""`idipsc synth DEMOS... --domain NAME -o OUT.asp` (from scratch) and `idipsc synth SKETCH.asp DEMOS...`."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+from idipsc.analysis.localize import Localization, localize
+from idipsc.cli.base import EXIT_INTERNAL, EXIT_NO_SOLUTION, guarded, main, write_atomic
+from idipsc.demos.examples import Examples
+from idipsc.diagnostics import ProgramError, error
+from idipsc.domain import Domain
+from idipsc.pipeline import compile_file
+from idipsc.synth import ldips
+from idipsc.synth.enumerate import FeatureSpec, FeatureSpecError, build_features, load_feature_spec
+
+
+def _domain_named(name: str) -> Domain:
+    comp = compile_file(f"<domain {name}>", text=f"use {name};\n")
+    if not comp.ok or comp.policy is None:
+        raise click.BadParameter(f"no stdlib domain named {name!r}", param_hint="--domain")
+    return comp.policy.domain
+
+
+def _load(paths: list[str], domain: Domain | None, window: int | None, salvage: bool) -> Examples:
+    from idipsc.demos import load  # the readers pull in mcap and friends: only when needed
+
+    kwargs: dict[str, Any] = {"salvage": salvage}
+    if window is not None:
+        kwargs["window"] = window
+    return load.load_many(paths, domain, **kwargs)
+
+
+def _report(out: ldips.SynthOutput, loc: Localization | None, seconds: float, n_features: int,
+            enumerated: int) -> list[str]:
+    lines = [f"idipsc synth: {n_features} features ({enumerated} enumerated), {seconds:.2f} s"]
+    for r in out.rules:
+        state = "" if r.kept else "  (left out: no predicate beats staying)"
+        flag = "  [timed out]" if r.timed_out else ""
+        lines.append(f"  {r.source} -> {r.target}: {r.text}")
+        lines.append(f"      score {r.score:.4f} on {r.positives} pos / {r.negatives} neg{state}{flag}")
+    if loc is not None:
+        lines.append(f"  satisfaction {loc.satisfaction:.4f} (always stay {loc.baseline_stay:.4f}), "
+                     f"transition recall {loc.transition_recall:.3f}, "
+                     f"precision {loc.transition_precision:.3f}, "
+                     f"closed loop {loc.closed_loop:.4f}, on {loc.examples} examples")
+    if out.timed_out:
+        lines.append("  out of time: this is the best found so far")
+    return lines
+
+
+@main.command("synth")
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
+@click.option("--domain", "domain_name", default=None,
+              help="stdlib domain of the demonstrations (e.g. socnav)")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None, help="write the policy here")
+@click.option("--feature-depth", type=click.IntRange(0, 4), default=2, show_default=True,
+              help="operators per enumerated feature (vector components are free)")
+@click.option("--max-atoms", type=click.IntRange(1, 3), default=3, show_default=True)
+@click.option("--features", "features_file", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="TOML file restricting the inputs and operators of features")
+@click.option("--timeout", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="seconds for the whole run and for each predicate search")
+@click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=0.0, show_default=True,
+              help="exit 4 when the policy's satisfaction on the demonstrations is below this")
+@click.option("--write-partial", is_flag=True,
+              help="write the output even when out of time or below --min-score")
+@click.option("--jobs", type=click.IntRange(1), default=1, show_default=True,
+              help="processes scoring candidates (the output does not depend on it)")
+@click.option("--window", type=click.IntRange(0), default=None,
+              help="keep only examples within K steps of a switch (a speed option, off by default)")
+@click.option("--salvage", is_flag=True, help="read damaged demonstration files up to the first bad record")
+@guarded
+def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str | None, feature_depth: int,
+                  max_atoms: int, features_file: str | None, timeout: float | None, min_score: float,
+                  write_partial: bool, jobs: int, window: int | None, salvage: bool) -> None:
+    """Synthesize a policy from demonstrations, or fill the holes of SKETCH.asp (first argument)."""
+    start = time.monotonic()
+    sketch = inputs[0] if inputs[0].endswith(".asp") else None
+    demos = list(inputs[1:] if sketch else inputs)
+    if not demos:
+        raise click.UsageError("no demonstration files given")
+    if any(d.endswith(".asp") for d in demos):
+        raise click.UsageError("only the first argument may be a policy sketch (.asp)")
+    spec: FeatureSpec | None = None
+    if features_file is not None:
+        try:
+            spec = load_feature_spec(features_file)
+        except FeatureSpecError as exc:
+            raise click.BadParameter(str(exc), param_hint="--features") from exc
+    comp = None
+    sketch_text = ""
+    if sketch is not None:
+        sketch_text = Path(sketch).read_text(encoding="utf-8")
+        comp = compile_file(sketch, text=sketch_text)
+        if not comp.ok or comp.policy is None:
+            raise ProgramError([d for d in comp.diagnostics if d.is_error])
+        domain: Domain | None = comp.policy.domain
+        if domain_name is not None and domain_name != comp.policy.domain.name:
+            raise click.UsageError(f"--domain {domain_name} but the sketch is of domain "
+                                   f"{comp.policy.domain.name}")
+    else:
+        domain = _domain_named(domain_name) if domain_name is not None else None
+        if domain is None and not all(d.endswith(".json") for d in demos):
+            raise click.UsageError("give --domain NAME (only pips .json files carry their own domain)")
+    examples = _load(demos, domain, window, salvage)
+    try:
+        features = build_features(examples, depth=feature_depth, restrict=spec)
+    except FeatureSpecError as exc:
+        raise click.BadParameter(str(exc), param_hint="--features") from exc
+    opts = ldips.Options(max_atoms=max_atoms, deadline=None if timeout is None else start + timeout,
+                         call_timeout=timeout, jobs=jobs)
+    out_path = output or (sketch or "synthesized.asp")
+    if comp is not None:
+        try:
+            out = ldips.fill_sketch(comp, sketch_text, examples, features, opts)
+        except ldips.SketchError as exc:
+            raise ProgramError(error("has-holes", f"cannot fill this sketch: {exc}", None)) from exc
+    else:
+        rules, reports, timed_out = ldips.synthesize_policy(examples, features, opts)
+        names = ", ".join(Path(d).name for d in demos)
+        header = f"// synthesized by idipsc synth from {len(examples)} examples ({names})\n"
+        text = ldips.policy_text(examples.domain, rules, header)
+        out = ldips.SynthOutput(text, tuple(reports), timed_out)
+    # A sketch's output is checked where the sketch stands, so that its relative `use "…"` still resolve.
+    checked = compile_file(sketch if sketch is not None else out_path, text=out.text)
+    if not checked.ok or checked.policy is None or (checked.lowered is not None and (
+            checked.lowered.pred_holes or checked.lowered.param_holes)):
+        click.echo("idipsc: internal error: the synthesized policy does not type-check "
+                   "(a bug in idipsc, please report it):", err=True)
+        for d in checked.diagnostics:
+            click.echo(f"  {d.message}", err=True)
+        sys.exit(EXIT_INTERNAL)
+    same_actions = checked.policy.domain.actions == examples.domain.actions
+    loc = localize(checked.policy, examples) if same_actions else None
+    for line in _report(out, loc, time.monotonic() - start, len(features), features.enumerated):
+        click.echo(line, err=True)
+    below = loc is not None and loc.satisfaction < min_score
+    if (out.timed_out or below) and not write_partial:
+        click.echo("  no output written (give --write-partial to write it anyway)", err=True)
+    elif output:
+        write_atomic(output, out.text)
+    else:
+        click.echo(out.text, nl=False)
+    if below:
+        sys.exit(EXIT_NO_SOLUTION)
+
+
+__all__ = ["synth_command"]

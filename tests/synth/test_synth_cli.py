@@ -1,0 +1,113 @@
+"""`idipsc synth`: from scratch and from a sketch, budgets, exit codes, atomic and deterministic output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from synthgen import label, random_socnav
+
+from idipsc.cli import main
+from idipsc.pipeline import compile_file
+
+pytest.importorskip("idipsc.demos.load")
+jsonl = pytest.importorskip("idipsc.demos.jsonl")
+
+TOY = Path("/work/shared/data/pips/examples/toy.json")
+NICE = Path("/work/shared/data/pips/experiments/nice_dipr/merged.json")
+
+RULES = """use socnav;
+from GoAlone { to Halt when !door_open && norm(door_pos) < 1.5 m; }
+from Halt { to GoAlone when door_open; }
+"""
+
+
+def _run(*args: str) -> tuple[int, str]:
+    result = CliRunner().invoke(main, list(args))
+    return result.exit_code, result.stderr if hasattr(result, "stderr") else result.output
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("demos") / "socnav.jsonl"
+    examples, _ = label(RULES, random_socnav(500, seed=21), noise=0.01, seed=22)
+    jsonl.write_jsonl(path, examples)
+    return path
+
+
+@pytest.mark.skipif(not TOY.is_file(), reason="pips data not present")
+def test_toy_from_scratch(tmp_path: Path) -> None:
+    out = tmp_path / "toy.asp"
+    code, err = _run("synth", str(TOY), "-o", str(out))
+    assert code == 0, err
+    text = out.read_text()
+    assert "to STOP when distance_to_human < stop_distance_to_human;" in text
+    assert "satisfaction 1.0000" in err and "GO -> STOP" in err
+    assert compile_file(out).ok
+
+
+def test_socnav_jsonl_with_domain(demos: Path, tmp_path: Path) -> None:
+    out = tmp_path / "p.asp"
+    code, err = _run("synth", str(demos), "--domain", "socnav", "-o", str(out), "--max-atoms", "2")
+    assert code == 0, err
+    text = out.read_text()
+    assert text.startswith("// synthesized by idipsc synth") and "use socnav;" in text
+    assert "to Halt when !door_open && " in text
+    assert "always stay" in err
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not NICE.is_file(), reason="pips data not present")
+def test_output_is_deterministic_for_any_jobs(tmp_path: Path) -> None:
+    outs = []
+    for k, jobs in enumerate(("1", "1", "2")):
+        out = tmp_path / f"n{k}.asp"
+        code, err = _run("synth", str(NICE), "-o", str(out), "--jobs", jobs)
+        assert code == 0, err
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1] == outs[2]
+
+
+def test_below_min_score_exits_4_and_writes_nothing(demos: Path, tmp_path: Path) -> None:
+    out = tmp_path / "p.asp"
+    code, err = _run("synth", str(demos), "--domain", "socnav", "-o", str(out), "--min-score", "1.0",
+                     "--max-atoms", "1")
+    assert code == 4, err
+    assert not out.exists() and "--write-partial" in err
+    code, _ = _run("synth", str(demos), "--domain", "socnav", "-o", str(out), "--min-score", "1.0",
+                   "--max-atoms", "1", "--write-partial")
+    assert code == 4 and compile_file(out).ok
+
+
+def test_out_of_time_says_so(demos: Path, tmp_path: Path) -> None:
+    out = tmp_path / "p.asp"
+    code, err = _run("synth", str(demos), "--domain", "socnav", "-o", str(out), "--timeout", "0.001")
+    assert code == 0, err
+    assert "out of time" in err and not out.exists()
+    code, err = _run("synth", str(demos), "--domain", "socnav", "-o", str(out), "--timeout", "0.001",
+                     "--write-partial")
+    assert code == 0 and compile_file(out).ok
+
+
+def test_sketch_is_filled(demos: Path, tmp_path: Path) -> None:
+    sketch = tmp_path / "s.asp"
+    sketch.write_text("use socnav;\n// keep me\nfrom GoAlone {\n    to Halt when !door_open && ??;\n}\n"
+                      "from Halt { to GoAlone when ??; }\n")
+    out = tmp_path / "filled.asp"
+    code, err = _run("synth", str(sketch), str(demos), "-o", str(out))
+    assert code == 0, err
+    text = out.read_text()
+    assert "// keep me" in text and "??" not in text and "to GoAlone when door_open;" in text
+    assert compile_file(out).ok
+
+
+def test_usage_errors(demos: Path, tmp_path: Path) -> None:
+    code, err = _run("synth", str(demos), "-o", str(tmp_path / "x.asp"))
+    assert code == 2 and "--domain" in err
+    bad = tmp_path / "f.toml"
+    bad.write_text('ops = ["warp"]\n')
+    code, err = _run("synth", str(demos), "--domain", "socnav", "--features", str(bad))
+    assert code == 2 and "warp" in err
+    code, err = _run("synth", str(demos), "--domain", "nowhere")
+    assert code == 2

@@ -1,0 +1,518 @@
+"""The IDIPS repair loop: localize, optimize parameters (SRTR), extend predicates, add missing transitions."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from idipsc import ir
+from idipsc.analysis import vector
+from idipsc.analysis.localize import Localization, localize
+from idipsc.demos.examples import Examples, concat
+from idipsc.diagnostics import ProgramError, error
+from idipsc.pipeline import Compilation, compile_file
+from idipsc.span import NOWHERE
+from idipsc.synth import edit, render, srtr
+from idipsc.synth.enumerate import FeatureSet, FeatureSpec, build_features
+from idipsc.synth.partial import NotLinear, params_of, partial_eval
+from idipsc.synth.predicates import synthesize_predicate
+from idipsc.synth.repair import extend, rule_masks, with_predicate, with_rule
+from idipsc.unitexpr import unit_from_text
+
+BoolArray = npt.NDArray[np.bool_]
+ChangeKind = Literal["params", "extend", "new_rule"]
+
+
+@dataclass(frozen=True)
+class Options:
+    """What `idipsc repair` is asked to do (its command-line options, minus the file names)."""
+
+    min_score: float = 0.9
+    params_only: bool = False
+    keep_holes: bool = False
+    timeout: float | None = None  # seconds for the whole run
+    call_timeout: float | None = 3.0  # seconds per solver / synthesis call (z3: a deterministic budget)
+    jobs: int = 1
+    feature_depth: int = 2
+    max_atoms: int = 3
+    tolerance: int = 3
+    features: FeatureSpec | None = None
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Change:
+    """One accepted edit, with the score of the line it fixes on the new demonstrations before and after."""
+
+    kind: ChangeKind
+    source: str
+    target: str
+    before: float
+    after: float
+    detail: str
+    newly_satisfied: tuple[int, ...]  # indices into the demonstrations (for --explain)
+    status: str
+
+
+@dataclass(frozen=True)
+class PredicateScore:
+    """One `to` line of the repaired policy: its score on the demonstrations before and after."""
+
+    source: str
+    target: str
+    line: int
+    before: float | None  # None: the line is new
+    after: float
+
+
+@dataclass(frozen=True)
+class RepairResult:
+    """The repaired text (or sketch), its diff from the input, what changed, and the scores around it."""
+
+    text: str
+    original: str
+    diff: str
+    changes: tuple[Change, ...]
+    scores: tuple[PredicateScore, ...]
+    before: Localization
+    after: Localization
+    keep_before: float | None
+    keep_after: float | None
+    reached: bool
+    timed_out: bool
+    notes: tuple[str, ...] = field(default=())
+
+
+@dataclass(frozen=True)
+class _State:
+    """A policy and its scores. `edits` (relative to `text`, the committed file) are pending: a candidate is
+    scored on its IR, built without recompiling, and the file is compiled once when it is committed."""
+
+    text: str
+    comp: Compilation
+    policy: ir.Policy
+    params: dict[str, float]
+    loc: Localization
+    keep_sat: float | None
+    edits: tuple[edit.Edit, ...] = ()
+
+
+@dataclass(frozen=True)
+class _Cand:
+    """A state reached by one edit, not yet committed, with what the report and --keep-holes need."""
+
+    state: _State
+    kind: ChangeKind
+    key: tuple[str, str, int]
+    detail: str
+    status: str
+    sketches: tuple[tuple[str, str], ...] = ()
+    hole_params: tuple[str, ...] = ()
+
+
+def _key(policy: ir.Policy, i: int) -> tuple[str, str, int]:
+    """A rule's identity across edits: source, target, and which such line of the file it is."""
+    r = policy.rules[i]
+    nth = sum(1 for q in policy.rules[:i] if q.source == r.source and q.target == r.target)
+    return r.source, r.target, nth
+
+
+def _satisfaction(policy: ir.Policy, ex: Examples, params: dict[str, float]) -> float:
+    total = float(ex.weight.sum())
+    ok = vector.decide(policy, ex, params) == ex.next
+    return 1.0 if total == 0 else float(ex.weight[ok].sum()) / total
+
+
+def _declared_in(policy: ir.Policy, name: str, path: str) -> bool:
+    decl = policy.param(name)
+    return decl is not None and decl.span.file == path
+
+
+def _snake(name: str) -> str:
+    """`GoAlone` → `go_alone`, `GO_ALONE` → `go_alone`: the prefix of the params a repair adds."""
+    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", name).lower()
+
+
+class _Run:
+    """One repair: the committed state, the candidates tried from it, and what the report needs."""
+
+    def __init__(self, path: str, text: str, demos: Examples, keep: Examples | None, opts: Options) -> None:
+        self.path, self.demos, self.keep, self.opts = path, demos, keep, opts
+        # Synthesis and SRTR fit the new and the kept demonstrations together, so a repair that serves the new
+        # ones at the expense of the old is not even proposed; scores and --min-score are on the new ones.
+        self.train = concat([demos, keep]) if keep is not None and len(keep) else demos
+        self.deadline = None if opts.timeout is None else time.monotonic() + opts.timeout
+        self.features: FeatureSet | None = None
+        self.changes: list[Change] = []
+        self.notes: list[str] = []
+        self.seen: set[str] = set()
+        self.sketches: list[tuple[str, str]] = []  # (filled predicate text, its sketch) for --keep-holes
+        self.hole_params: list[str] = []  # param lines added for holes (dropped again by --keep-holes)
+        self.extended: set[tuple[str, str, int]] = set()
+        # Lines no change could help are not tried again after other lines change: each try costs a
+        # synthesis, and a repair elsewhere seldom makes an unrepairable line repairable.
+        self.failed: set[tuple[str, str, int]] = set()
+        self.timed_out = False
+        state = self._state(text)
+        if state is None:
+            diags = [d for d in compile_file(path, text=text).diagnostics if d.is_error]
+            raise ProgramError(diags or [error("syntax", f"{path}: no program", None)])
+        self.state = state
+
+    # ------------------------------------------------------------------ helpers
+    def _state(self, text: str) -> _State | None:
+        comp = compile_file(self.path, text=text)
+        if not comp.ok or comp.policy is None:
+            return None
+        if comp.lowered is not None and (comp.lowered.pred_holes or comp.lowered.param_holes):
+            raise ProgramError(
+                error("has-holes", f"{self.path} has holes (`??`); fill them with `idipsc synth` first", None)
+            )
+        return self._scored(text, comp, comp.policy, ())
+
+    def _scored(self, text: str, comp: Compilation, policy: ir.Policy, edits: tuple[edit.Edit, ...]) -> _State:
+        params = policy.default_params()
+        loc = localize(policy, self.demos, params, min_score=self.opts.min_score, tolerance=self.opts.tolerance)
+        keep = None if self.keep is None else _satisfaction(policy, self.keep, params)
+        return _State(text, comp, policy, params, loc, keep, edits)
+
+    def remaining(self) -> float | None:
+        return None if self.deadline is None else self.deadline - time.monotonic()
+
+    def out_of_time(self) -> bool:
+        rem = self.remaining()
+        if rem is not None and rem <= 0:
+            self.timed_out = True
+        return self.timed_out
+
+    def call_budget(self) -> float | None:
+        """Seconds for one z3 call: --call-timeout, turned into a deterministic budget by maxsmt.
+
+        Synthesis gets only the whole run's deadline: its own time limit is wall-clock, and a per-call one
+        would make the output depend on the machine's load.
+        """
+        rem, call = self.remaining(), self.opts.call_timeout
+        if rem is None:
+            return call
+        return max(0.05, rem if call is None else min(rem, call))
+
+    def feature_set(self) -> FeatureSet:
+        if self.features is None:
+            self.features = build_features(self.train, depth=self.opts.feature_depth, restrict=self.opts.features)
+        return self.features
+
+    def taken_names(self, base: _State) -> frozenset[str]:
+        return frozenset(base.comp.resolved.symbols) | frozenset(p.name for p in base.policy.params)
+
+    def _better(self, new: _State, rule_key: tuple[str, str, int] | None) -> bool:
+        """Whether a state lifts the rule's score without losing satisfaction (new or kept demos)."""
+        old = self.state
+        if new.loc.satisfaction < old.loc.satisfaction - 1e-12:
+            return False
+        if old.keep_sat is not None and new.keep_sat is not None and new.keep_sat < old.keep_sat - 1e-12:
+            return False
+        if rule_key is not None:
+            before, after = self.score_of(old, rule_key), self.score_of(new, rule_key)
+            if before is not None and (after is None or after <= before):
+                return False
+        return True
+
+    def _try(
+        self,
+        base: _State,
+        edits: Sequence[edit.Edit],
+        policy: ir.Policy,
+        rule_key: tuple[str, str, int] | None,
+    ) -> _State | None:
+        """The candidate state of `policy` (the IR the edits will compile to) if it is better.
+
+        Scores are compared with the committed state, so a two-step candidate (SRTR, then an extension on
+        top) is judged as a whole.
+        """
+        all_edits = (*base.edits, *edits)
+        digest = hashlib.sha256(edit.apply(base.text, all_edits).encode()).hexdigest()
+        if digest in self.seen:
+            return None  # a state seen before: accepting it again would cycle
+        new = self._scored(base.text, base.comp, policy, all_edits)
+        return new if self._better(new, rule_key) else None
+
+    @staticmethod
+    def score_of(state: _State, key: tuple[str, str, int]) -> float | None:
+        for t in state.loc.transitions:
+            if _key(state.policy, t.rule_index) == key:
+                return t.score
+        return None
+
+    def _explain(self, old: _State, new: _State, key: tuple[str, str, int]) -> tuple[int, ...]:
+        """Demonstration examples the line now gets right that it got wrong before."""
+
+        def right(state: _State) -> BoolArray:
+            idx = next((i for i in range(len(state.policy.rules)) if _key(state.policy, i) == key), None)
+            if idx is None:
+                return np.zeros(len(self.demos), dtype=np.bool_)
+            values, masks, _ = rule_masks(state.policy, self.demos, state.params)
+            pos, neg = masks[idx]
+            return (pos & values[idx]) | (neg & ~values[idx])
+
+        return tuple(int(i) for i in np.flatnonzero(right(new) & ~right(old)))
+
+    def commit(self, cands: Sequence[_Cand]) -> bool:
+        """Compile the chain's edits once and accept it (one Change per step) if the file checks."""
+        last = cands[-1].state
+        text = edit.apply(self.state.text, last.edits)
+        compiled = self._state(text)
+        if compiled is None:
+            self.notes.append("an edit did not type-check and was dropped (this is a bug in idipsc)")
+            return False
+        if not self._better(compiled, cands[-1].key if cands[-1].kind != "new_rule" else None):
+            return False  # the compiled literals decide differently from the IR (should not happen)
+        prev = self.state
+        for c in cands:
+            before, after = self.score_of(prev, c.key), self.score_of(c.state, c.key)
+            self.changes.append(
+                Change(
+                    c.kind,
+                    c.key[0],
+                    c.key[1],
+                    0.0 if before is None else before,
+                    1.0 if after is None else after,
+                    c.detail,
+                    self._explain(prev, c.state, c.key),
+                    c.status,
+                )
+            )
+            self.sketches.extend(c.sketches)
+            self.hole_params.extend(c.hole_params)
+            if c.kind == "extend":
+                self.extended.add(c.key)
+            prev = c.state
+        self.seen.add(hashlib.sha256(text.encode()).hexdigest())
+        self.state = compiled
+        return True
+
+    # ------------------------------------------------------------------ the steps
+    def optimize(self, base: _State, i: int) -> _Cand | None:
+        rule = base.policy.rules[i]
+        # Only params declared in this file can be retuned in it (not those of a `use`d file).
+        free = [p for p in params_of(rule.pred) if p in base.params and _declared_in(base.policy, p, self.path)]
+        foreign = [p for p in params_of(rule.pred) if p in base.params and p not in free]
+        if foreign:
+            note = f"line {rule.line}: {', '.join(foreign)} declared in another file; not retuned here"
+            if note not in self.notes:
+                self.notes.append(note)
+        if not free:
+            return None
+        _, masks, _ = rule_masks(base.policy, self.train, base.params)
+        targets = []
+        try:
+            for j, r in enumerate(base.policy.rules):
+                if any(p in free for p in params_of(r.pred)):
+                    pos, neg = masks[j]
+                    form = partial_eval(r.pred, self.train, free, base.params)
+                    targets.append(srtr.Target(form, pos, neg, self.train.weight))
+        except NotLinear as exc:
+            self.notes.append(f"line {rule.line}: parameters not optimized ({exc})")
+            return None
+        units: dict[str, Fraction] = {}
+        scales: dict[str, float] = {}
+        for p in free:
+            u = edit.literal_unit(base.comp, p)
+            unit = unit_from_text(u, NOWHERE)[0] if u else None
+            units[p] = Fraction(1) if unit is None else unit.scale
+            scales[p] = max(abs(base.params[p]), srtr.scale_floor(units[p]))
+        res = srtr.optimize(
+            targets, base.params, free, scales, units, timeout_s=self.call_budget(), seed=self.opts.seed
+        )
+        if res.status == "timeout":
+            self.notes.append(f"line {rule.line}: the parameter solver ran out of budget; kept its best model")
+        if not res.changed:
+            return None
+        key = _key(base.policy, i)
+        edits = [edit.param_default(base.comp, p, res.texts[p]) for p in res.changed]
+        new = self._try(base, edits, srtr.with_params(base.policy, res.values), key)
+        if new is None:
+            return None
+        detail = ", ".join(f"{p}: {base.params[p]:g} → {res.values[p]:g}" for p in res.changed)
+        return _Cand(new, "params", key, detail, f"{res.method}/{res.status}")
+
+    def extend_rule(self, base: _State, i: int) -> _Cand | None:
+        rule = base.policy.rules[i]
+        key = _key(base.policy, i)
+        if (self.opts.keep_holes and key in self.extended) or rule.pred_span.file != self.path:
+            return None
+        # Lines of a block with several sources share one predicate text: repair it on all their examples.
+        group = [j for j, r in enumerate(base.policy.rules) if r.pred_span == rule.pred_span]
+        values, masks, _ = rule_masks(base.policy, self.train, base.params)
+        pos = np.logical_or.reduce([masks[j][0] for j in group])
+        neg = np.logical_or.reduce([masks[j][1] for j in group])
+        text = base.text[rule.pred_span.start_pos : rule.pred_span.end_pos]
+        ext = extend(
+            rule.pred,
+            text,
+            values[i],
+            pos,
+            neg,
+            self.train.weight,
+            self.train,
+            self.feature_set(),
+            max_atoms=self.opts.max_atoms,
+            prefix=f"{_snake(rule.source)}_{_snake(rule.target)}",
+            taken=self.taken_names(base),
+            deadline=self.deadline,
+            jobs=self.opts.jobs,
+        )
+        if ext is None:
+            return None
+        lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in ext.params]
+        edits = [edit.replace_predicate(rule, ext.text, self.path)]
+        if lines:
+            edits.append(edit.new_params(base.comp, base.text, lines))
+        new = self._try(base, edits, with_predicate(base.policy, group, ext.pred, ext.params), key)
+        if new is None:
+            return None
+        status = "timeout" if ext.timed_out else "ok"
+        return _Cand(new, "extend", key, f"{ext.fault}: {ext.shape}", status, ((ext.text, ext.sketch),), tuple(lines))
+
+    def add_missing(self) -> bool:
+        st = self.state
+        for m in st.loc.missing:
+            if self.out_of_time():
+                return False
+            _, _, end = rule_masks(st.policy, self.train, st.params)
+            pos = end[m.source] & (self.train.next == st.policy.domain.actions.index(m.target))
+            neg = end[m.source] & ~pos
+            if not pos.any():
+                continue
+            h = synthesize_predicate(
+                self.feature_set(),
+                pos,
+                neg,
+                self.train.weight,
+                max_atoms=self.opts.max_atoms,
+                param_prefix=f"{_snake(m.source)}_{_snake(m.target)}",
+                taken_names=self.taken_names(st),
+                deadline=self.deadline,
+                jobs=self.opts.jobs,
+            )
+            hv = vector.eval_expr(h.pred, self.train, {p.name: _num(p.default) for p in h.params})
+            w = self.train.weight
+            if float(w[pos & hv].sum()) <= float(w[neg & hv].sum()):
+                continue  # the line would take more wrong switches than right ones
+            lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in h.params]
+            edits = [edit.new_rule(st.comp, st.text, st.policy, m.source, m.target, h.text, order=1)]
+            if lines:
+                edits.append(edit.new_params(st.comp, st.text, lines))
+            new = self._try(st, edits, with_rule(st.policy, m.source, m.target, h.pred, h.params), None)
+            if new is None:
+                continue
+            k = sum(1 for r in st.policy.rules if r.source == m.source and r.target == m.target)
+            cand = _Cand(
+                new,
+                "new_rule",
+                (m.source, m.target, k),
+                f"new line `to {m.target} when {h.text}`",
+                "timeout" if h.timed_out else "ok",
+                ((h.text, "??"),),
+                tuple(lines),
+            )
+            if self.commit([cand]):
+                return True
+        return False
+
+    def run(self) -> None:
+        self.seen.add(hashlib.sha256(self.state.text.encode()).hexdigest())
+        rounds = 4 * (len(self.state.policy.rules) + len(self.state.loc.missing)) + 4
+        for _ in range(rounds):
+            if self.out_of_time() or not self.step():
+                break
+
+    def fix(self, i: int) -> bool:
+        """SRTR on line i; if that leaves it below --min-score, the better of extending P as it was and
+        extending it after SRTR (ties go to the single, smaller change; a perfect plain extension wins)."""
+        st = self.state
+        key = _key(st.policy, i)
+        tuned = self.optimize(st, i)
+        if tuned is not None and (
+            self.opts.params_only or (self.score_of(tuned.state, key) or 0.0) >= self.opts.min_score
+        ):
+            return self.commit([tuned])
+        if self.opts.params_only or self.out_of_time():
+            return False
+        chains: list[list[_Cand]] = []
+        plain = self.extend_rule(st, i)
+        if plain is not None:
+            chains.append([plain])
+        perfect = plain is not None and self.score_of(plain.state, key) == 1.0
+        if tuned is not None and not perfect and not self.out_of_time():  # nothing to gain past a perfect P'
+            on_top = self.extend_rule(tuned.state, i)
+            chains.append([tuned] if on_top is None else [tuned, on_top])
+
+        def rank(c: list[_Cand]) -> tuple[float, float, int]:
+            return self.score_of(c[-1].state, key) or 0.0, c[-1].state.loc.satisfaction, -len(c)
+
+        return any(self.commit(c) for c in sorted(chains, key=rank, reverse=True))
+
+    def step(self) -> bool:
+        """One accepted change (then the caller re-localizes), or False when nothing more helps."""
+        for t in self.state.loc.faulty:  # file order: earlier lines decide what later lines see
+            key = _key(self.state.policy, t.rule_index)
+            if key in self.failed:
+                continue
+            if self.out_of_time():
+                return False
+            if self.fix(t.rule_index):
+                return True
+            self.failed.add(key)
+        return not self.opts.params_only and not self.out_of_time() and self.add_missing()
+
+
+def _num(x: float | None) -> float:
+    return 0.0 if x is None else float(x)
+
+
+def repair(
+    path: str, text: str, demos: Examples, keep: Examples | None = None, opts: Options | None = None
+) -> RepairResult:
+    """Repair the policy `text` (standing for `path`) against `demos`, keeping `keep` working."""
+    o = opts or Options()
+    run = _Run(path, text, demos, keep, o)
+    first = run.state
+    run.run()
+    final = run.state
+    out = final.text
+    if o.keep_holes:
+        out = edit.resketch(out, compile_file(path, text=out), run.sketches, run.hole_params)
+    scores = []
+    for i, r in enumerate(final.policy.rules):
+        key = _key(final.policy, i)
+        scores.append(
+            PredicateScore(r.source, r.target, r.line, run.score_of(first, key), final.loc.transitions[i].score)
+        )
+    reached = not final.loc.faulty and not final.loc.missing
+    if run.timed_out:
+        run.notes.append("out of time: this is the best policy found so far")
+    return RepairResult(
+        out,
+        text,
+        edit.unified_diff(text, out, path),
+        tuple(run.changes),
+        tuple(scores),
+        first.loc,
+        final.loc,
+        first.keep_sat,
+        final.keep_sat,
+        reached,
+        run.timed_out,
+        tuple(run.notes),
+    )
+
+
+__all__ = ["Change", "Options", "PredicateScore", "RepairResult", "repair"]

@@ -1,0 +1,224 @@
+"""`idipsc check FILE...`: parse, resolve and check policies, report diagnostics and a summary, score demos.
+
+Demonstration files given after the policies (`.mcap`, `.jsonl`, `.json`) are scored by
+`idipsc.cli.check_demos.score(policy, compilation, demo_paths, options) -> int | None`, where `options` is
+the dict of this command's parameters (click's `ctx.params`, including the options that module exports as
+`demo_score_options`) and the result is the exit code (None meaning 0).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+from idipsc import ast
+from idipsc.cli.base import EXIT_DIAGNOSTICS, EXIT_OK, Reporter, guarded, main
+from idipsc.diagnostics import Diagnostic, Severity, error
+from idipsc.ir_print import format_policy
+from idipsc.pipeline import STAGES, Compilation, compile_file
+from idipsc.printer import print_expr, print_module, print_type, print_unit
+from idipsc.resolve import Resolved
+from idipsc.span import Span
+
+POLICY_SUFFIX = ".asp"
+DEMO_SUFFIXES = (".mcap", ".jsonl", ".json")
+_DEMOS_MODULE = "idipsc.cli.check_demos"
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def merge_options(f: F, extra: object) -> F:
+    """Apply click option decorators (one, or a list) to a command function after its own options; an
+    option whose name or flag the command already has (e.g. `--format`) is shared, not duplicated."""
+    own = list(getattr(f, "__click_params__", []))
+    decorators = list(extra) if isinstance(extra, list | tuple) else [extra] if callable(extra) else []
+    for deco in reversed(decorators):
+        f = deco(f)
+    seen_names: set[str | None] = set()
+    seen_flags: set[str] = set()
+    kept: list[click.Parameter] = []
+    for param in [*own, *(p for p in getattr(f, "__click_params__", []) if p not in own)]:
+        if param.name in seen_names or seen_flags.intersection(param.opts):
+            continue
+        seen_names.add(param.name)
+        seen_flags.update(param.opts)
+        kept.append(param)
+    f.__click_params__ = kept  # type: ignore[attr-defined]
+    return f
+
+
+def _scorer_available() -> bool:
+    return importlib.util.find_spec(_DEMOS_MODULE) is not None
+
+
+def _with_demo_options(f: F) -> F:
+    """The demonstration scorer's options (`demo_score_options`), when that module is installed."""
+    if not _scorer_available():
+        return f
+    return merge_options(f, getattr(importlib.import_module(_DEMOS_MODULE), "demo_score_options", ()))
+
+
+def read_program(path: Path) -> tuple[str | None, Diagnostic | None]:
+    """The file's text, or a diagnostic at the first byte that is not UTF-8."""
+    data = path.read_bytes()
+    try:
+        return data.decode("utf-8"), None
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        span = Span(str(path), line, col, line, col + 1, exc.start, exc.start + 1)
+        return None, error("unknown-token", f"byte 0x{data[exc.start]:02x} is not UTF-8 text", span,
+                           ".asp files are UTF-8")
+
+
+def format_symbols(resolved: Resolved) -> str:
+    """The symbol table after `resolve`: every module loaded, and each symbol with where it is declared."""
+    lines = ["modules " + ", ".join(m.path for m in resolved.modules), f"domain {resolved.domain_name}"]
+    for sym in resolved.symbols.values():
+        decl = sym.decl
+        match decl:
+            case ast.ActionDecl():
+                text = f"action {sym.name}"
+            case ast.InputDecl(size=size, type=typ):
+                text = f"input {sym.name}{'' if size is None else f'[{size}]'}: {print_type(typ)}"
+            case ast.ParamDecl(unit=unit, default=default):
+                text = f"param {sym.name}: {print_unit(unit)} = {print_expr(default)}"
+            case ast.FnDecl(params=params, ret=ret) | ast.ExternFn(params=params, ret=ret):
+                args = ", ".join(f"{p.name.name}: {print_type(p.type)}" for p in params)
+                kw = "fn" if isinstance(decl, ast.FnDecl) else "extern fn"
+                text = f"{kw} {sym.name}({args}) -> {print_type(ret)}"
+            case _:
+                raise AssertionError(decl)
+        lines.append(f"{text:<60} {sym.span}")
+    return "\n".join(lines) + "\n"
+
+
+def _dump(comp: Compilation, stage: str) -> str | None:
+    root = comp.resolved.root
+    if stage == "parse":
+        return None if root is None else print_module(root, comp.sources.get(root.path))
+    if stage == "resolve":
+        return None if root is None else format_symbols(comp.resolved)
+    return None if comp.policy is None else format_policy(comp.policy)
+
+
+def summarize(comp: Compilation) -> dict[str, Any]:
+    """What `check` reports of one file: counts of errors, warnings, declarations and holes."""
+    r = comp.resolved
+    errors = sum(d.severity is Severity.ERROR for d in comp.diagnostics)
+    out: dict[str, Any] = {
+        "file": comp.path,
+        "ok": comp.ok,
+        "errors": errors,
+        "warnings": len(comp.diagnostics) - errors,
+        "domain": r.domain_name if r.root is not None else None,
+        "actions": len(r.of_kind("action")),
+        "inputs": len(r.of_kind("input")),
+        "params": len(r.of_kind("param")),
+        "rules": None,
+        "holes": None,
+    }
+    if comp.policy is not None and comp.lowered is not None:
+        out["rules"] = len(comp.policy.rules)
+        out["holes"] = {"predicate": comp.lowered.pred_holes, "parameter": comp.lowered.param_holes}
+    return out
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def summary_line(s: dict[str, Any]) -> str:
+    warn = f", {_plural(s['warnings'], 'warning')}" if s["warnings"] else ""
+    if not s["ok"] or s["holes"] is None:
+        return f"{s['file']}: {_plural(s['errors'], 'error')}{warn}"
+    holes = s["holes"]
+    return (f"{s['file']}: ok{warn} (domain {s['domain']}): {_plural(s['actions'], 'action')}, "
+            f"{_plural(s['inputs'], 'input')}, {_plural(s['params'], 'param')}, {_plural(s['rules'], 'rule')}; "
+            f"holes: {holes['predicate']} predicate, {holes['parameter']} parameter")
+
+
+def _split_files(files: Sequence[Path]) -> tuple[list[Path], list[Path]]:
+    policies, demos = [], []
+    for f in files:
+        suffix = f.suffix.lower()
+        if suffix == POLICY_SUFFIX:
+            policies.append(f)
+        elif suffix in DEMO_SUFFIXES:
+            demos.append(f)
+        else:
+            raise click.UsageError(f"{f}: not a policy (.asp) nor demonstrations ({', '.join(DEMO_SUFFIXES)})")
+    if not policies:
+        raise click.UsageError("no policy (.asp file) given")
+    return policies, demos
+
+
+@main.command("check")
+@_with_demo_options
+@click.argument("files", nargs=-1, required=True,
+                type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path))
+@click.option("--format", "format", type=click.Choice(["text", "json"]), default="text", show_default=True,
+              help="text: diagnostics with carets and a summary line per file; json: diagnostics as JSON "
+                   "lines on stderr, one summary object on stdout (then one per scored policy)")
+@click.option("--dump-after", type=click.Choice(STAGES), default=None,
+              help="print the program after this stage: the formatted AST (parse), the symbol table "
+                   "(resolve) or the typed IR (lower)")
+@click.pass_context
+@guarded
+def check(ctx: click.Context, /, files: tuple[Path, ...], format: str, dump_after: str | None,
+          **_demo_options: Any) -> None:
+    """Check .asp policies (and score them on demonstration files given after them).
+
+    Exit status: 0 when every policy checks (warnings allowed), 1 on any error.
+    """
+    policies, demos = _split_files(files)
+    if demos and not _scorer_available():
+        raise click.UsageError("scoring demonstrations is not available in this installation")
+    reporter = Reporter(format)
+    summaries: list[dict[str, Any]] = []
+    compiled: list[Compilation] = []
+    for path in policies:
+        text, bad = read_program(path)
+        dump: str | None = None
+        if bad is not None:
+            reporter.add_source(str(path), path.read_bytes().decode("utf-8", errors="replace"))
+            reporter.emit([bad])
+            summary: dict[str, Any] = {"file": str(path), "ok": False, "errors": 1, "warnings": 0, "domain": None,
+                                       "actions": 0, "inputs": 0, "params": 0, "rules": None, "holes": None}
+        else:
+            comp = compile_file(path, text)
+            reporter.sources.update(comp.sources)
+            reporter.emit(comp.diagnostics)
+            summary = summarize(comp)
+            dump = _dump(comp, dump_after) if dump_after else None
+            compiled.append(comp)
+        if format == "json":
+            if dump_after:
+                summary["dump"] = dump
+        else:
+            if dump is not None:
+                click.echo(dump, nl=False)
+            click.echo(summary_line(summary))
+        summaries.append(summary)
+    ok = all(s["ok"] for s in summaries)
+    if format == "json":
+        click.echo(json.dumps({"ok": ok, "files": summaries}, sort_keys=True))
+    if not ok:
+        ctx.exit(EXIT_DIAGNOSTICS)
+    if demos:
+        score = importlib.import_module(_DEMOS_MODULE).score  # the demo readers are heavy: only when scoring
+        for comp in compiled:
+            assert comp.policy is not None
+            code = score(comp.policy, comp, demos, dict(ctx.params))
+            if code:
+                ctx.exit(int(code))
+    ctx.exit(EXIT_OK)
+
+
+__all__ = ["check", "format_symbols", "merge_options", "read_program", "summarize", "summary_line"]

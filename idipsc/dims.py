@@ -59,6 +59,8 @@ class _Checker:
         self._seen: set[tuple[str, str, Span | None]] = set()
         self.params: list[ir.Param] = []
         self.pred_holes = 0
+        self.pred_hole_ids: dict[Span, int] = {}
+        self.cycles_reported: set[frozenset[str]] = set()
         self.inlining: list[str] = []
         self.sigs: dict[str, tuple[tuple[SigType, ...], SigType] | None] = {}
 
@@ -220,13 +222,14 @@ class _Checker:
 
     def pair(self, a: ast.Expr, b: ast.Expr, env: dict[str, ir.Expr],
              expected: ir.Type | None) -> tuple[ir.Expr | None, ir.Expr | None]:
-        """Lower two operands whose types must agree: a hole on one side takes the other side's type."""
-        if isinstance(_strip(a), ast.Hole) and not isinstance(_strip(b), ast.Hole):
+        """Lower two operands whose types must agree: the side with a hole in it is lowered second, expecting
+        the other side's type, so that `norm(p) * ?? < 2 m` and `sqrt(??) < 1 m` infer their hole."""
+        if _has_hole(a) and not _has_hole(b):
             lb = self.expr(b, env, expected)
             la = self.expr(a, env, lb.type if lb is not None else expected)
             return la, lb
         la = self.expr(a, env, expected)
-        lb = self.expr(b, env, la.type if la is not None and isinstance(_strip(b), ast.Hole) else expected)
+        lb = self.expr(b, env, la.type if la is not None and _has_hole(b) else expected)
         return la, lb
 
     def hole(self, span: Span, expected: ir.Type | None) -> ir.Expr | None:
@@ -236,11 +239,21 @@ class _Checker:
                               "`param NAME: UNIT = ??;` and use that"))
             return None
         if expected.kind == "bool":
-            self.pred_holes += 1
-            return ir.PredHole(self.pred_holes, ir.BOOL, span)
+            # One `??` is one hole, however many times a `fn` that holds it is inlined.
+            hole_id = self.pred_hole_ids.setdefault(span, len(self.pred_hole_ids) + 1)
+            self.pred_holes = len(self.pred_hole_ids)
+            return ir.PredHole(hole_id, ir.BOOL, span)
         if expected.kind == "vec":
             self.report(error("uninferable-hole", "a `??` stands for a number or a predicate, not a vector", span))
             return None
+        for p in self.params:
+            if p.anonymous and p.span == span:
+                if p.dim != expected.dim:
+                    self.report(error("uninferable-hole", "this `??` would need two dimensions: "
+                                      f"{format_dim(p.dim)} and {format_dim(expected.dim)}", span,
+                                      "a generic `fn` uses it at two dimensions; declare a named param instead"))
+                    return None
+                return ir.ParamRef(p.name, ir.Type("num", p.dim), span)
         name = f"hole{sum(p.anonymous for p in self.params) + 1}"
         while name in self.r.symbols or any(p.name == name for p in self.params):
             name += "_"
@@ -504,8 +517,12 @@ class _Checker:
         decl = sym.decl
         assert isinstance(decl, ast.FnDecl)
         if sym.name in self.inlining:
-            self.report(error("recursive-fn", f"fn {sym.name!r} calls itself", span,
-                              "fn helpers are inlined, so they cannot be recursive"))
+            cycle = [*self.inlining[self.inlining.index(sym.name):], sym.name]
+            if frozenset(cycle) not in self.cycles_reported:
+                self.cycles_reported.add(frozenset(cycle))
+                how = "calls itself" if len(cycle) == 2 else "is recursive: " + " -> ".join(cycle)
+                self.report(error("recursive-fn", f"fn {sym.name!r} {how}", span,
+                                  "fn helpers are inlined, so they cannot be recursive"))
             return None
         self.inlining.append(sym.name)
         try:
@@ -554,7 +571,7 @@ class _Checker:
                         self.report(warning("unreachable", f"`to {rule.target.name}` can never be taken: its "
                                             "predicate is always false", rule.span))
                     for src in decl.sources:
-                        if src.name in settled:
+                        if src.name in settled and const is not False:  # "always false" already said it
                             self.report(warning("unreachable", f"`to {rule.target.name}` from {src.name} is never "
                                                 "reached: an earlier line always holds", rule.span))
                         out.append(ir.Rule(src.name, rule.target.name, pred, rule.span.line, rule.span,
@@ -568,6 +585,24 @@ def _strip(e: ast.Expr) -> ast.Expr:
     while isinstance(e, ast.Paren):
         e = e.expr
     return e
+
+
+def _has_hole(e: ast.Expr) -> bool:
+    """Whether a `??` stands anywhere in `e` (outside `fn` bodies, which are typed at their calls)."""
+    stack = [e]
+    while stack:
+        match stack.pop():
+            case ast.Hole():
+                return True
+            case ast.Paren(expr=x) | ast.UnOp(operand=x) | ast.Field(expr=x):
+                stack.append(x)
+            case ast.BinOp(left=x, right=y) | ast.VecLit(x=x, y=y) | ast.Index(expr=x, index=y):
+                stack += [x, y]
+            case ast.Call(args=args):
+                stack += args
+            case ast.Num() | ast.Bool() | ast.Name():
+                pass
+    return False
 
 
 def _rational(e: ast.Expr) -> Fraction | None:

@@ -15,6 +15,11 @@ from idipsc.diagnostics import Diagnostic, ProgramError, error
 from idipsc.resources import grammar_text
 from idipsc.span import Span
 
+KEYWORDS = frozenset(
+    ("use", "domain", "action", "input", "param", "fn", "extern", "from", "to", "when", "true", "false",
+     "num", "vec", "bool")
+)
+
 # Readable names for the terminals lark reports in "expected …" lists.
 _TERMINAL_NAMES = {
     "SEMICOLON": "';'",
@@ -107,12 +112,20 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
     def __init__(self, file: str) -> None:
         super().__init__()
         self.s = _SpanMaker(file)
+        self.errors: list[Diagnostic] = []
+
+    def _not_keyword(self, tok: Token) -> None:
+        # The contextual lexer reads a keyword as a name where no keyword fits (`param when: …`); refuse it.
+        if str(tok) in KEYWORDS:
+            self.errors.append(error("syntax", f"{str(tok)!r} is a keyword and cannot be used as a name",
+                                     self.s.token(tok), "rename it, e.g. to " + repr(f"{tok}_")))
 
     # --- declarations
     def start(self, meta: Meta, children: list[Any]) -> tuple[ast.Decl, ...]:
         return tuple(children)
 
     def ident(self, meta: Meta, children: list[Token]) -> ast.Ident:
+        self._not_keyword(children[0])
         return ast.Ident(str(children[0]), self.s.token(children[0]))
 
     def use(self, meta: Meta, children: list[Token]) -> ast.Use:
@@ -209,6 +222,7 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
         return ast.Bool(False, self.s.meta(meta))
 
     def name(self, meta: Meta, children: list[Token]) -> ast.Name:
+        self._not_keyword(children[0])
         return ast.Name(str(children[0]), self.s.token(children[0]))
 
     def hole(self, meta: Meta, children: list[Any]) -> ast.Hole:
@@ -259,12 +273,32 @@ def _syntax_diagnostic(exc: UnexpectedInput, file: str, text: str) -> Diagnostic
         expected = set(exc.expected)
         notes = [f"expected {_expected(expected)}"]
         if "SEMICOLON" in expected:
+            end = _end_of_code_before(text, tok.start_pos if isinstance(tok.start_pos, int) else len(text))
+            if end is not None and end[0] < line:  # the `;` is missing at the end of an earlier line
+                return error("syntax", "missing ';'", Span(file, end[0], end[1], end[0], end[1] + 1),
+                             f"a declaration or `to` line ends with ';' (the next line starts with {_describe(tok)})")
             notes.append("a declaration or `to` line ends with ';'")
         return error("syntax", f"unexpected {_describe(tok)}", span, *notes)
     if isinstance(exc, UnexpectedEOF):
         span = Span(file, line, col, line, col + 1)
         return error("syntax", "unexpected end of file", span, f"expected {_expected(set(exc.expected))}")
     return error("syntax", str(exc).splitlines()[0], Span(file, line, col, line, col + 1))
+
+
+def _end_of_code_before(text: str, pos: int) -> tuple[int, int] | None:
+    """(line, column just after) the last code character before `pos`, skipping blanks and // comments."""
+    i = pos
+    while i > 0:
+        i -= 1
+        if text[i].isspace():
+            continue
+        line_start = text.rfind("\n", 0, i) + 1
+        comment = text.find("//", line_start, i + 1)
+        if comment != -1:  # inside a line comment: continue before it
+            i = comment
+            continue
+        return text.count("\n", 0, i) + 1, i - line_start + 2
+    return None
 
 
 @functools.lru_cache(maxsize=128)
@@ -283,5 +317,7 @@ def parse_module(text: str, file: str = "<string>") -> ast.Module:
         _comment_sink.tokens = []
     builder = _Builder(file)
     decls = builder.transform(tree)
+    if builder.errors:
+        raise ProgramError(builder.errors)
     kept = tuple(ast.Comment(str(c), builder.s.token(c)) for c in comments)
     return ast.Module(decls, kept, file)

@@ -67,7 +67,8 @@ class _Loader:
             except (OSError, UnicodeDecodeError) as exc:
                 self.out.diagnostics.append(error("use-not-found", f"cannot read {str(path)!r}: {exc}", use_span))
                 return None
-        display = str(path) if use_span is None or not key.startswith("stdlib:") else f"<stdlib>/{path.name}"
+        is_stdlib = use_span is not None and key == _stdlib_key(path.stem)
+        display = f"<stdlib>/{path.name}" if is_stdlib else str(path)
         self.out.sources[display] = text
         try:
             module = parse_module(text, display)
@@ -77,7 +78,7 @@ class _Loader:
             return None
         self.loaded.add(key)
         self.stack.append(key)
-        if key != f"stdlib:{PRELUDE}":
+        if key != _stdlib_key(PRELUDE):
             self._use_stdlib(PRELUDE, None)
         for decl in module.decls:
             if isinstance(decl, ast.Use):
@@ -99,10 +100,15 @@ class _Loader:
             self.out.diagnostics.append(error("use-not-found", f"no stdlib module {name!r}", span,
                                               "stdlib modules: " + ", ".join(_stdlib_names())))
             return
-        self.load(f"stdlib:{name}", path, None, span if span is not None else _BUILTIN_USE)
+        self.load(_stdlib_key(name), path, None, span if span is not None else _BUILTIN_USE)
 
 
 _BUILTIN_USE = Span("<builtin>", 0, 0, 0, 0)
+
+
+def _stdlib_key(name: str) -> str:
+    """Modules are keyed by resolved path, so a stdlib file checked by its own path is not loaded twice."""
+    return str(stdlib_path(name).resolve())
 
 
 def _stdlib_names() -> list[str]:

@@ -2,7 +2,7 @@
 use socnav;
 
 fn loop(x: num[m]) -> num[m] = loop(x);                   // E: recursive-fn@32
-fn ping(x: num[m]) -> bool = pong(x);                     // E: recursive-fn@30
+fn ping(x: num[m]) -> bool = pong(x);                     // reported once, where the cycle closes:
 fn pong(x: num[m]) -> bool = ping(x);                     // E: recursive-fn@30
 fn fine(x: num[m]) -> bool = x < 1 m;
 

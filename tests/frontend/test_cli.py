@@ -56,7 +56,7 @@ def test_check_reports_errors_with_caret() -> None:
 def test_check_several_files_one_bad() -> None:
     result = run("check", str(EXAMPLES[0]), str(DATA / "syntax_missing_semi.asp"), str(DATA / "unreachable.asp"))
     assert result.exit_code == 1
-    assert f"{DATA / 'syntax_missing_semi.asp'}:5:1: error[syntax]: unexpected 'param'" in result.stderr
+    assert f"{DATA / 'syntax_missing_semi.asp'}:4:22: error[syntax]: missing ';'" in result.stderr
     assert "warning[unreachable]" in result.stderr
     assert "unreachable.asp: ok, 4 warnings" in result.stdout
 
@@ -175,7 +175,7 @@ def test_fmt_refuses_a_file_that_does_not_parse(tmp_path: Path) -> None:
     before = path.stat().st_mtime_ns
     result = run("fmt", str(path))
     assert result.exit_code == 1
-    assert f"{path}:3:1: error[syntax]: unexpected 'from'" in result.stderr
+    assert f"{path}:2:20: error[syntax]: missing ';'" in result.stderr
     assert "   3 | from GoAlone { to Halt when door_open; }" in result.stderr
     assert path.read_text() == text and path.stat().st_mtime_ns == before
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind

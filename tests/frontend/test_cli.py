@@ -176,7 +176,7 @@ def test_fmt_refuses_a_file_that_does_not_parse(tmp_path: Path) -> None:
     result = run("fmt", str(path))
     assert result.exit_code == 1
     assert f"{path}:2:20: error[syntax]: missing ';'" in result.stderr
-    assert "   3 | from GoAlone { to Halt when door_open; }" in result.stderr
+    assert "   2 | param near: m = 2 m" in result.stderr
     assert path.read_text() == text and path.stat().st_mtime_ns == before
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
 

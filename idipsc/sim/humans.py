@@ -19,7 +19,9 @@ U0 = 10.0
 R_WALL = 0.2
 COS_PHI = math.cos(math.radians(100.0))
 C_BEHIND = 0.5
-STEP_TIME = 2.0
+STEP_TIME = 0.5
+# Share of the repulsion from what is straight ahead that turns into a step to the right.
+SIDESTEP = 0.4
 # Humans may walk a little faster than they like when pushed, never much more (as in pedsim).
 MAX_SPEED_FACTOR = 1.3
 # How far ahead on its lane a human aims: short enough that lateral offsets are corrected within metres.
@@ -32,10 +34,11 @@ def desired_velocity(pos: FloatArray, direction: FloatArray, lane: FloatArray, s
     aim[:, 0] = direction * LANE_LOOKAHEAD
     aim[:, 1] = lane - pos[:, 1]
     norm = np.sqrt(np.einsum("ij,ij->i", aim, aim))
-    return aim * (speed / np.maximum(norm, 1e-9))[:, None]
+    out: FloatArray = aim * (speed / np.maximum(norm, 1e-9))[:, None]
+    return out
 
 
-def acceleration(
+def interaction(
     pos: FloatArray,
     vel: FloatArray,
     desired: FloatArray,
@@ -46,43 +49,65 @@ def acceleration(
     half_width: float,
     door_x: float | None,
 ) -> FloatArray:
-    """The social force per unit mass on each of n humans (m/s²).
+    """The repulsive part of the social force per unit mass on each of n humans (m/s²).
+
+    The driving part, (desired − vel)/TAU, is cheap and changes fastest, so the caller adds it every
+    physics step while this part may be held over a few steps.
 
     `agent_*` lists every agent a human reacts to: the n humans themselves first (row i is human i, so the
     diagonal is skipped), then any others (the robot). Walls are the lines y = ±half_width and, while it
     is closed, the door line x = door_x.
     """
     n = pos.shape[0]
-    accel = (desired - vel) / TAU
-
-    d = pos[:, None, :] - agent_pos[None, :, :]  # from each agent to each human, (n, m, 2)
-    step = agent_vel[None, :, :] * STEP_TIME
-    dmy = d - step
-    dn = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
-    dmyn = np.sqrt(np.einsum("ijk,ijk->ij", dmy, dmy))
-    yn2 = np.einsum("ijk,ijk->ij", step, step)
-    s = dn + dmyn
-    b = 0.5 * np.sqrt(np.maximum(s * s - yn2, 1e-12))
+    accel = np.zeros_like(pos)
+    # Component arrays (n humans × m agents) rather than (n, m, 2) stacks: far fewer, cheaper numpy calls.
+    dx = pos[:, 0:1] - agent_pos[None, :, 0]  # from each agent to each human
+    dy = pos[:, 1:2] - agent_pos[None, :, 1]
+    # Elliptical potential: the other's step relative to this human over STEP_TIME (Johansson et al. 2007).
+    sx = (agent_vel[None, :, 0] - vel[:, 0:1]) * STEP_TIME
+    sy = (agent_vel[None, :, 1] - vel[:, 1:2]) * STEP_TIME
+    qx = dx - sx
+    qy = dy - sy
+    dn = np.sqrt(dx * dx + dy * dy)
+    qn = np.sqrt(qx * qx + qy * qy)
+    s = dn + qn
+    b = 0.5 * np.sqrt(np.maximum(s * s - (sx * sx + sy * sy), 1e-12))
     # The 1995 model treats pedestrians as points; measuring b from the bodies' surfaces keeps the force
     # scale right for discs of finite size. Overlaps are left to the physics, so the exponent is capped.
-    surface = np.maximum(b - (radius + agent_radius)[None, :], -0.05)
-    magnitude = (V0 / SIGMA) * np.exp(-surface / SIGMA)
-    safe_dn = np.maximum(dn, 1e-9)
-    safe_dmyn = np.maximum(dmyn, 1e-9)
-    grad = (s / (4.0 * np.maximum(b, 1e-9)))[:, :, None] * (
-        d / safe_dn[:, :, None] + dmy / safe_dmyn[:, :, None]
-    )
-    force = magnitude[:, :, None] * grad
-    diag = np.arange(n)
-    force[diag, diag, :] = 0.0
+    magnitude = (V0 / SIGMA) * np.exp(np.minimum((radius + agent_radius)[None, :] - b, 0.05) / SIGMA)
+    magnitude[np.arange(n), np.arange(n)] = 0.0
+    coef = s / (4.0 * np.maximum(b, 1e-9))
+    inv_dn = 1.0 / np.maximum(dn, 1e-9)
+    inv_qn = 1.0 / np.maximum(qn, 1e-9)
+    gx = coef * (dx * inv_dn + qx * inv_qn)
+    gy = coef * (dy * inv_dn + qy * inv_qn)
+    # |∇b| is 1 for a static neighbour; near the degenerate line of the ellipse it can blow up, so cap it.
+    gnorm = np.sqrt(gx * gx + gy * gy)
+    scale = magnitude / np.maximum(gnorm, 1.0)
+    fx = gx * scale
+    fy = gy * scale
+    fnorm = gnorm * scale
 
     # Anisotropy: what is behind a pedestrian (outside ±100° of its desired direction) counts half.
-    speed = np.sqrt(np.einsum("ij,ij->i", desired, desired))
-    e = desired / np.maximum(speed, 1e-9)[:, None]
-    toward = -np.einsum("ijk,ik->ij", force, e)
-    fnorm = np.sqrt(np.einsum("ijk,ijk->ij", force, force))
+    speed = np.sqrt(desired[:, 0] * desired[:, 0] + desired[:, 1] * desired[:, 1])
+    inv_speed = 1.0 / np.maximum(speed, 1e-9)
+    ex = (desired[:, 0] * inv_speed)[:, None]
+    ey = (desired[:, 1] * inv_speed)[:, None]
+    toward = -(fx * ex + fy * ey)
     weight = np.where(toward >= fnorm * COS_PHI, 1.0, C_BEHIND)
-    accel += np.einsum("ijk,ij->ik", force, weight)
+    accel[:, 0] += (fx * weight).sum(axis=1)
+    accel[:, 1] += (fy * weight).sum(axis=1)
+    # Evasion to the right: a pure potential pushes two people meeting head-on straight back, and they
+    # freeze face to face. Real pedestrians step aside to their right, which also makes lanes form.
+    # Only what is (nearly) dead ahead makes them step aside; anything off to one side the potential
+    # already steers around.
+    front = np.clip(toward / np.maximum(fnorm, 1e-9), 0.0, 1.0) ** 8
+    # Where passing the obstacle on the right would not fit between it and the wall, step left instead.
+    pass_y = agent_pos[None, :, 1] - ex * ((radius + agent_radius)[None, :] + 0.15)
+    side = np.where(np.abs(pass_y) <= half_width - radius - 0.05, 1.0, -1.0)
+    sidestep = SIDESTEP * (np.minimum(fnorm, 3.0) * side * front).sum(axis=1)
+    accel[:, 0] += sidestep * ey[:, 0]
+    accel[:, 1] -= sidestep * ex[:, 0]
 
     # Walls, as in the 1995 paper: the distance of the pedestrian's centre to the nearest wall point.
     up = half_width - pos[:, 1]
@@ -99,7 +124,8 @@ def cap_speed(vel: FloatArray, preferred: FloatArray) -> FloatArray:
     limit = preferred * MAX_SPEED_FACTOR
     speed = np.sqrt(np.einsum("ij,ij->i", vel, vel))
     scale = np.minimum(1.0, limit / np.maximum(speed, 1e-9))
-    return vel * scale[:, None]
+    out: FloatArray = vel * scale[:, None]
+    return out
 
 
 def turn_around(

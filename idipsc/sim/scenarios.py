@@ -22,8 +22,11 @@ LANE_PAIRS: tuple[tuple[str, str], ...] = tuple(
 )
 HUMAN_COUNTS: tuple[int, ...] = (1, 5, 8, 10, 15)
 SPEEDS: tuple[float, ...] = (1.0, 1.5, 2.0)
+# Interleaved (trial k: count k mod 5, lane pair k div 5), so that even a few trials see every crowd size;
+# any 40 consecutive trials cover all 40 configurations once.
 CONFIGURATIONS: tuple[tuple[int, str, str], ...] = tuple(
-    (n, a, b) for n in HUMAN_COUNTS for (a, b) in LANE_PAIRS
+    (HUMAN_COUNTS[k % len(HUMAN_COUNTS)], *LANE_PAIRS[k // len(HUMAN_COUNTS)])
+    for k in range(len(HUMAN_COUNTS) * len(LANE_PAIRS))
 )
 TIME_LIMIT = 60.0
 DOOR_RANGE = (8.0, 20.0)

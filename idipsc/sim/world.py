@@ -17,17 +17,23 @@ FloatArray = npt.NDArray[np.float64]
 DT_PHYSICS = 0.02
 SUBSTEPS = 5
 DT_CONTROL = DT_PHYSICS * SUBSTEPS
+# The humans' repulsion is recomputed every this many physics steps (the driving term every step);
+# contacts are always resolved at the full physics rate.
+SOCIAL_EVERY = 5
 HALF_WIDTH = WIDTH / 2
 ROBOT_RADIUS = 0.35
 ROBOT_MASS = 60.0
 V_MAX = 1.5
 A_MAX = 1.0
 HUMAN_RADIUS = 0.3
+# People give a robot a little more room than each other: in the humans' social force the robot is this
+# much larger than its body.
+ROBOT_SOCIAL_MARGIN = 0.2
 HUMAN_MASS = 70.0
 GOAL_TOLERANCE = 0.5
 # The local target of GoAlone: a waypoint this far along the straight line to the goal.
 LOOKAHEAD = 2.0
-# The door starts its opening delay when the robot's centre first comes this close to it.
+# The door starts its opening delay when the robot (its body, not its centre) first comes this close to it.
 DOOR_TRIGGER = 2.0
 # Humans turn back this far before a closed door (someone waiting is not a wall to walk into).
 DOOR_TURN = 1.0
@@ -115,8 +121,12 @@ class World:
             body.velocity = (v[0], v[1])
         # Humans react to each other and to the robot (the last agent row).
         self._agent_radius = np.full(self.n_humans + 1, HUMAN_RADIUS)
-        self._agent_radius[-1] = ROBOT_RADIUS
+        self._agent_radius[-1] = ROBOT_RADIUS + ROBOT_SOCIAL_MARGIN
+        self._desired = self.human_vel.copy()
+        self._social = np.zeros_like(self.human_pos)
 
+        self._io = BodyIO(space, [self.robot_body, *self.human_bodies])
+        self._vel_out = np.zeros((self.n_humans + 1, 2))
         self.ticks = 0
         self.reached_at: float | None = None
         self.collisions = [0, 0, 0]  # human, wall, door: contacts begun
@@ -155,7 +165,9 @@ class World:
         speed = math.hypot(float(cmd[0]), float(cmd[1]))
         if speed > V_MAX:
             cmd = cmd * (V_MAX / speed)
-        for _ in range(SUBSTEPS):
+        for k in range(SUBSTEPS):
+            if self.n_humans and k % SOCIAL_EVERY == 0:
+                self._update_social()
             self._physics_step(cmd)
         if self.n_humans:
             sf.turn_around(
@@ -172,33 +184,35 @@ class World:
         if vx * vx + vy * vy > 0.04:
             self.heading = math.atan2(vy, vx)
 
+    def _update_social(self) -> None:
+        agent_pos = np.vstack((self.human_pos, self.robot_pos[None, :]))
+        agent_vel = np.vstack((self.human_vel, self.robot_vel[None, :]))
+        self._desired = sf.desired_velocity(self.human_pos, self.direction, self.lane, self.human_speed)
+        self._social = sf.interaction(
+            self.human_pos,
+            self.human_vel,
+            self._desired,
+            HUMAN_RADIUS,
+            agent_pos,
+            agent_vel,
+            self._agent_radius,
+            HALF_WIDTH,
+            self.door_x if self.door_closed else None,
+        )
+
     def _physics_step(self, cmd: FloatArray) -> None:
         dt = DT_PHYSICS
+        vel = self._vel_out
         if self.n_humans:
-            agent_pos = np.vstack((self.human_pos, self.robot_pos[None, :]))
-            agent_vel = np.vstack((self.human_vel, self.robot_vel[None, :]))
-            desired = sf.desired_velocity(self.human_pos, self.direction, self.lane, self.human_speed)
-            acc = sf.acceleration(
-                self.human_pos,
-                self.human_vel,
-                desired,
-                HUMAN_RADIUS,
-                agent_pos,
-                agent_vel,
-                self._agent_radius,
-                HALF_WIDTH,
-                self.door_x if self.door_closed else None,
-            )
-            vel = sf.cap_speed(self.human_vel + acc * dt, self.human_speed)
-            for body, v in zip(self.human_bodies, vel.tolist(), strict=True):
-                body.velocity = (v[0], v[1])
+            acc = self._social + (self._desired - self.human_vel) * (1.0 / sf.TAU)
+            vel[1:] = sf.cap_speed(self.human_vel + acc * dt, self.human_speed)
         # The robot's drive: reach the commanded velocity, but never change it faster than A_MAX.
         dv = cmd - self.robot_vel
         dvn = math.hypot(float(dv[0]), float(dv[1]))
         if dvn > A_MAX * dt:
             dv = dv * (A_MAX * dt / dvn)
-        v_r = self.robot_vel + dv
-        self.robot_body.velocity = (float(v_r[0]), float(v_r[1]))
+        vel[0] = self.robot_vel + dv
+        self._io.write_velocities(vel)
 
         self.space.step(dt)
         self.ticks += 1
@@ -206,13 +220,11 @@ class World:
         self._check_events()
 
     def _read_bodies(self) -> None:
-        rb = self.robot_body
-        self.robot_pos = np.array(rb.position, dtype=np.float64)
-        self.robot_vel = np.array(rb.velocity, dtype=np.float64)
-        if self.n_humans:
-            bodies = self.human_bodies
-            self.human_pos = np.array([b.position for b in bodies], dtype=np.float64)
-            self.human_vel = np.array([b.velocity for b in bodies], dtype=np.float64)
+        pos, vel = self._io.read()
+        self.robot_pos = pos[0].copy()
+        self.robot_vel = vel[0].copy()
+        self.human_pos = pos[1:]
+        self.human_vel = vel[1:]
 
     def _check_events(self) -> None:
         t = self.t
@@ -221,7 +233,8 @@ class World:
             if float(d[0]) ** 2 + float(d[1]) ** 2 <= GOAL_TOLERANCE**2:
                 self.reached_at = t
         if self.door_x is not None and self.door_closed:
-            if self.door_open_at is None and abs(float(self.robot_pos[0]) - self.door_x) <= DOOR_TRIGGER:
+            near = abs(float(self.robot_pos[0]) - self.door_x) - ROBOT_RADIUS <= DOOR_TRIGGER
+            if self.door_open_at is None and near:
                 self.door_open_at = t + self.scenario.door_delay
             if self.door_open_at is not None and t >= self.door_open_at - 1e-9:
                 self._set_door(False)
@@ -317,3 +330,65 @@ def _disc(space: pymunk.Space, mass: float, radius: float, at: tuple[float, floa
     shape.elasticity = 0.0
     space.add(body, shape)
     return body
+
+
+class BodyIO:
+    """Positions and velocities of all dynamic bodies at once.
+
+    pymunk.batch (pymunk ≥ 7.1) moves them as one buffer instead of a Python call per body and attribute,
+    several times faster for a crowd. It is marked experimental, so it is used only when the space lists
+    our bodies first and in our order (the static body comes after them); otherwise, and on older pymunk,
+    a per-body loop gives the same numbers.
+    """
+
+    def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]) -> None:
+        self.space = space
+        self.bodies = bodies
+        self._k = len(bodies)
+        self._batch = False
+        try:
+            import pymunk.batch as pb
+
+            ids = pb.Buffer()
+            pb.get_space_bodies(space, pb.BodyFields.BODY_ID, ids)
+            listed = list(memoryview(ids.int_buf()).cast("P"))
+            if listed[: self._k] != [b.id for b in bodies]:
+                return
+            fields = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+            layout = pb.get_body_layout(fields)
+            vlayout = pb.get_body_layout(pb.BodyFields.VELOCITY)
+            self._pb = pb
+            self._fields = fields
+            self._vfield = pb.BodyFields.VELOCITY
+            self._stride = int(layout.float_stride)
+            self._p = int(layout[pb.BodyFields.POSITION][0])
+            self._v = int(layout[pb.BodyFields.VELOCITY][0])
+            if int(vlayout.float_stride) != 2:
+                return
+            self._rows = len(listed)
+            self._out = np.zeros((self._rows, 2))
+            self._buf = pb.Buffer()
+            self._up = pb.Buffer()
+            self._batch = True
+        except (ImportError, AttributeError, TypeError, KeyError, ValueError):
+            self._batch = False
+
+    def read(self) -> tuple[FloatArray, FloatArray]:
+        k = self._k
+        if self._batch:
+            self._buf.clear()
+            self._pb.get_space_bodies(self.space, self._fields, self._buf)
+            rec = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, self._stride)
+            return rec[:k, self._p : self._p + 2].copy(), rec[:k, self._v : self._v + 2].copy()
+        pos = np.array([b.position for b in self.bodies], dtype=np.float64).reshape(-1, 2)
+        vel = np.array([b.velocity for b in self.bodies], dtype=np.float64).reshape(-1, 2)
+        return pos, vel
+
+    def write_velocities(self, vel: FloatArray) -> None:
+        if self._batch:
+            self._out[: self._k] = vel  # rows after ours (the static body) stay at rest
+            self._up.set_float_buf(self._out.tobytes())
+            self._pb.set_space_bodies(self.space, self._vfield, self._up)
+            return
+        for body, v in zip(self.bodies, vel.tolist(), strict=True):
+            body.velocity = (v[0], v[1])

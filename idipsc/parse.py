@@ -6,9 +6,8 @@ import functools
 import threading
 from typing import Any
 
-from lark import Lark, Token, Transformer_NonRecursive, v_args
+from lark import Lark, Token, Transformer_NonRecursive
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
-from lark.tree import Meta
 
 from idipsc import ast
 from idipsc.diagnostics import Diagnostic, ProgramError, error
@@ -76,7 +75,7 @@ def _parser() -> Lark:
         grammar_text(),
         parser="lalr",
         lexer="contextual",
-        propagate_positions=True,
+        keep_all_tokens=True,
         maybe_placeholders=True,
         lexer_callbacks={"COMMENT": _comment_sink.add},
     )
@@ -85,11 +84,6 @@ def _parser() -> Lark:
 class _SpanMaker:
     def __init__(self, file: str) -> None:
         self.file = file
-
-    def meta(self, meta: Meta) -> Span:
-        if getattr(meta, "empty", True):
-            return Span(self.file, 0, 0, 0, 0)
-        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column, meta.start_pos, meta.end_pos)
 
     def token(self, tok: Token) -> Span:
         line = tok.line or 0
@@ -105,9 +99,19 @@ class _SpanMaker:
         )
 
 
-@v_args(meta=True)
+# Tokens that carry a value; the others (keywords, punctuation) only delimit and are dropped, except the
+# operator tokens of the rules named in _OPERATOR_RULES.
+_VALUE_TOKENS = frozenset({"NAME", "STRING", "INT", "NUMBER", "UNIT", "DIMVAR", "SIGNED_INT"})
+_OPERATOR_TOKENS = frozenset({"OR", "AND", "CMP", "PLUS", "MINUS", "STAR", "SLASH", "CARET", "BANG"})
+_OPERATOR_RULES = frozenset({"bin_op", "un_op", "neg_literal"})
+
+
 class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
-    """One method per grammar rule, each building the AST class of the same name."""
+    """One method per grammar rule, each building the AST class of the same name.
+
+    The parser keeps every token and tracks no positions (lark's position tracking costs 40% of the parse):
+    each node's span runs from its first token to its last, keywords and `;` included.
+    """
 
     def __init__(self, file: str) -> None:
         super().__init__()
@@ -120,128 +124,151 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
             self.errors.append(error("syntax", f"{str(tok)!r} is a keyword and cannot be used as a name",
                                      self.s.token(tok), "rename it, e.g. to " + repr(f"{tok}_")))
 
+    def _call_userfunc(self, tree: Any, new_children: Any = None) -> Any:
+        children = tree.children if new_children is None else new_children
+        rule = str(tree.data)
+        keep = _OPERATOR_TOKENS if rule in _OPERATOR_RULES else frozenset()
+        if rule == "unit_exponent":
+            return "".join(str(c) for c in children if str(c) not in "()")
+        parts = [c for c in children if not isinstance(c, Token) or c.type in _VALUE_TOKENS or c.type in keep]
+        return getattr(self, rule)(self._span(children), parts)
+
+    def _span(self, children: list[Any]) -> Span:
+        first = next((sp for sp in map(self._span_of, children) if sp is not None), None)
+        last = next((sp for sp in map(self._span_of, reversed(children)) if sp is not None), None)
+        if first is None or last is None:
+            return Span(self.s.file, 0, 0, 0, 0)
+        return Span(self.s.file, first.line, first.col, last.end_line, last.end_col, first.start_pos, last.end_pos)
+
+    def _span_of(self, child: Any) -> Span | None:
+        if isinstance(child, Token):
+            return self.s.token(child)
+        span = getattr(child, "span", None)
+        return span if isinstance(span, Span) else None
+
+    def unit_atom(self, span: Span, children: list[Any]) -> ast.UnitExpr:
+        inner: ast.UnitExpr = children[0]  # `( unit_expr )`
+        return inner
+
     # --- declarations
-    def start(self, meta: Meta, children: list[Any]) -> tuple[ast.Decl, ...]:
+    def start(self, span: Span, children: list[Any]) -> tuple[ast.Decl, ...]:
         return tuple(children)
 
-    def ident(self, meta: Meta, children: list[Token]) -> ast.Ident:
+    def ident(self, span: Span, children: list[Token]) -> ast.Ident:
         self._not_keyword(children[0])
         return ast.Ident(str(children[0]), self.s.token(children[0]))
 
-    def use(self, meta: Meta, children: list[Token]) -> ast.Use:
+    def use(self, span: Span, children: list[Token]) -> ast.Use:
         tok = children[0]
         if tok.type == "STRING":
-            return ast.Use(str(tok)[1:-1], True, self.s.meta(meta))
-        return ast.Use(str(tok), False, self.s.meta(meta))
+            return ast.Use(str(tok)[1:-1], True, span)
+        return ast.Use(str(tok), False, span)
 
-    def domain_decl(self, meta: Meta, children: list[ast.Ident]) -> ast.DomainDecl:
-        return ast.DomainDecl(children[0], self.s.meta(meta))
+    def domain_decl(self, span: Span, children: list[ast.Ident]) -> ast.DomainDecl:
+        return ast.DomainDecl(children[0], span)
 
-    def action_decl(self, meta: Meta, children: list[ast.Ident]) -> ast.ActionDecl:
-        return ast.ActionDecl(tuple(children), self.s.meta(meta))
+    def action_decl(self, span: Span, children: list[ast.Ident]) -> ast.ActionDecl:
+        return ast.ActionDecl(tuple(children), span)
 
-    def input_decl(self, meta: Meta, children: list[Any]) -> ast.InputDecl:
-        name, size, typ = children
-        return ast.InputDecl(name, None if size is None else int(size), typ, self.s.meta(meta))
+    def input_decl(self, span: Span, children: list[Any]) -> ast.InputDecl:
+        size = next((c for c in children if isinstance(c, Token) and c.type == "INT"), None)
+        return ast.InputDecl(children[0], None if size is None else int(size), children[-1], span)
 
-    def param_decl(self, meta: Meta, children: list[Any]) -> ast.ParamDecl:
+    def param_decl(self, span: Span, children: list[Any]) -> ast.ParamDecl:
         name, unit, default = children
-        return ast.ParamDecl(name, unit, default, self.s.meta(meta))
+        return ast.ParamDecl(name, unit, default, span)
 
-    def neg_literal(self, meta: Meta, children: list[Any]) -> ast.UnOp:
-        return ast.UnOp("-", children[1], self.s.meta(meta))
+    def neg_literal(self, span: Span, children: list[Any]) -> ast.UnOp:
+        return ast.UnOp("-", children[1], span)
 
-    def fn_param(self, meta: Meta, children: list[Any]) -> ast.FnParam:
-        return ast.FnParam(children[0], children[1], self.s.meta(meta))
+    def fn_param(self, span: Span, children: list[Any]) -> ast.FnParam:
+        return ast.FnParam(children[0], children[1], span)
 
-    def fn_decl(self, meta: Meta, children: list[Any]) -> ast.FnDecl:
+    def fn_decl(self, span: Span, children: list[Any]) -> ast.FnDecl:
         name, *params, ret, body = children
-        return ast.FnDecl(name, tuple(p for p in params if p is not None), ret, body, self.s.meta(meta))
+        return ast.FnDecl(name, tuple(p for p in params if p is not None), ret, body, span)
 
-    def extern_fn(self, meta: Meta, children: list[Any]) -> ast.ExternFn:
+    def extern_fn(self, span: Span, children: list[Any]) -> ast.ExternFn:
         name, *params, ret = children
-        return ast.ExternFn(name, tuple(p for p in params if p is not None), ret, self.s.meta(meta))
+        return ast.ExternFn(name, tuple(p for p in params if p is not None), ret, span)
 
-    def from_block(self, meta: Meta, children: list[Any]) -> ast.FromBlock:
+    def from_block(self, span: Span, children: list[Any]) -> ast.FromBlock:
         sources = tuple(c for c in children if isinstance(c, ast.Ident))
         rules = tuple(c for c in children if isinstance(c, ast.Rule))
-        return ast.FromBlock(sources, rules, self.s.meta(meta))
+        return ast.FromBlock(sources, rules, span)
 
-    def rule(self, meta: Meta, children: list[Any]) -> ast.Rule:
-        return ast.Rule(children[0], children[1], self.s.meta(meta))
+    def rule(self, span: Span, children: list[Any]) -> ast.Rule:
+        return ast.Rule(children[0], children[1], span)
 
     # --- types and units
-    def num_type(self, meta: Meta, children: list[Any]) -> ast.NumType:
-        return ast.NumType(children[0] if children else None, self.s.meta(meta))
+    def num_type(self, span: Span, children: list[Any]) -> ast.NumType:
+        return ast.NumType(children[0] if children else None, span)
 
-    def vec_type(self, meta: Meta, children: list[Any]) -> ast.VecType:
-        return ast.VecType(children[0] if children else None, self.s.meta(meta))
+    def vec_type(self, span: Span, children: list[Any]) -> ast.VecType:
+        return ast.VecType(children[0] if children else None, span)
 
-    def bool_type(self, meta: Meta, children: list[Any]) -> ast.BoolType:
-        return ast.BoolType(self.s.meta(meta))
+    def bool_type(self, span: Span, children: list[Any]) -> ast.BoolType:
+        return ast.BoolType(span)
 
-    def unit_sym(self, meta: Meta, children: list[Token]) -> ast.UnitSym:
+    def unit_sym(self, span: Span, children: list[Token]) -> ast.UnitSym:
         return ast.UnitSym(str(children[0]), self.s.token(children[0]))
 
-    def dim_var(self, meta: Meta, children: list[Token]) -> ast.DimVar:
+    def dim_var(self, span: Span, children: list[Token]) -> ast.DimVar:
         return ast.DimVar(str(children[0])[1:], self.s.token(children[0]))
 
-    def unit_one(self, meta: Meta, children: list[Any]) -> ast.UnitOne:
-        return ast.UnitOne(self.s.meta(meta))
+    def unit_one(self, span: Span, children: list[Any]) -> ast.UnitOne:
+        return ast.UnitOne(span)
 
-    def unit_mul(self, meta: Meta, children: list[Any]) -> ast.UnitMul:
-        return ast.UnitMul(children[0], children[1], self.s.meta(meta))
+    def unit_mul(self, span: Span, children: list[Any]) -> ast.UnitMul:
+        return ast.UnitMul(children[0], children[1], span)
 
-    def unit_div(self, meta: Meta, children: list[Any]) -> ast.UnitDiv:
-        return ast.UnitDiv(children[0], children[1], self.s.meta(meta))
+    def unit_div(self, span: Span, children: list[Any]) -> ast.UnitDiv:
+        return ast.UnitDiv(children[0], children[1], span)
 
-    def unit_pow(self, meta: Meta, children: list[Any]) -> ast.UnitPow:
-        return ast.UnitPow(children[0], children[1], self.s.meta(meta))
-
-    def unit_exponent(self, meta: Meta, children: list[Token]) -> str:
-        return "".join(str(c) for c in children if str(c) not in "()")
+    def unit_pow(self, span: Span, children: list[Any]) -> ast.UnitPow:
+        return ast.UnitPow(children[0], children[1], span)
 
     # --- expressions
-    def bin_op(self, meta: Meta, children: list[Any]) -> ast.BinOp:
+    def bin_op(self, span: Span, children: list[Any]) -> ast.BinOp:
         left, op, right = children
-        return ast.BinOp(str(op), left, right, self.s.meta(meta))
+        return ast.BinOp(str(op), left, right, span)
 
-    def un_op(self, meta: Meta, children: list[Any]) -> ast.UnOp:
-        return ast.UnOp(str(children[0]), children[1], self.s.meta(meta))
+    def un_op(self, span: Span, children: list[Any]) -> ast.UnOp:
+        return ast.UnOp(str(children[0]), children[1], span)
 
-    def field(self, meta: Meta, children: list[Any]) -> ast.Field:
-        return ast.Field(children[0], str(children[1]), self.s.meta(meta))
+    def field(self, span: Span, children: list[Any]) -> ast.Field:
+        return ast.Field(children[0], str(children[1]), span)
 
-    def index(self, meta: Meta, children: list[Any]) -> ast.Index:
-        return ast.Index(children[0], children[1], self.s.meta(meta))
+    def index(self, span: Span, children: list[Any]) -> ast.Index:
+        return ast.Index(children[0], children[1], span)
 
-    def true(self, meta: Meta, children: list[Any]) -> ast.Bool:
-        return ast.Bool(True, self.s.meta(meta))
+    def true(self, span: Span, children: list[Any]) -> ast.Bool:
+        return ast.Bool(True, span)
 
-    def false(self, meta: Meta, children: list[Any]) -> ast.Bool:
-        return ast.Bool(False, self.s.meta(meta))
+    def false(self, span: Span, children: list[Any]) -> ast.Bool:
+        return ast.Bool(False, span)
 
-    def name(self, meta: Meta, children: list[Token]) -> ast.Name:
+    def name(self, span: Span, children: list[Token]) -> ast.Name:
         self._not_keyword(children[0])
         return ast.Name(str(children[0]), self.s.token(children[0]))
 
-    def hole(self, meta: Meta, children: list[Any]) -> ast.Hole:
-        return ast.Hole(self.s.meta(meta))
+    def hole(self, span: Span, children: list[Any]) -> ast.Hole:
+        return ast.Hole(span)
 
-    def paren(self, meta: Meta, children: list[Any]) -> ast.Paren:
-        return ast.Paren(children[0], self.s.meta(meta))
+    def paren(self, span: Span, children: list[Any]) -> ast.Paren:
+        return ast.Paren(children[0], span)
 
-    def call(self, meta: Meta, children: list[Any]) -> ast.Call:
+    def call(self, span: Span, children: list[Any]) -> ast.Call:
         func, *args = children
-        return ast.Call(str(func), tuple(a for a in args if a is not None), self.s.meta(meta))
+        return ast.Call(str(func), tuple(a for a in args if a is not None), span)
 
-    def vec_lit(self, meta: Meta, children: list[Any]) -> ast.VecLit:
-        return ast.VecLit(children[0], children[1], self.s.meta(meta))
+    def vec_lit(self, span: Span, children: list[Any]) -> ast.VecLit:
+        return ast.VecLit(children[0], children[1], span)
 
-    def literal(self, meta: Meta, children: list[Token | None]) -> ast.Num:
+    def literal(self, span: Span, children: list[Token | None]) -> ast.Num:
         number, unit = children
         assert number is not None
-        return ast.Num(str(number), None if unit is None else str(unit), self.s.meta(meta))
+        return ast.Num(str(number), None if unit is None else str(unit), span)
 
 
 def _describe(tok: Token) -> str:

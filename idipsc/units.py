@@ -9,31 +9,45 @@ from fractions import Fraction
 BASES = ("L", "T", "M", "A")
 
 
+# An exponent: an int in the common case, a Fraction only where a root made one (`sqrt` of m is m^(1/2)).
+# Keeping ints where possible makes dimension arithmetic cheap; an int and the equal Fraction compare and
+# hash alike, so the two forms never make two equal dimensions differ.
+Exponent = int | Fraction
+
+
+def _exp(x: Exponent) -> Exponent:
+    if isinstance(x, Fraction) and x.denominator == 1:
+        return x.numerator
+    return x
+
+
 @dataclass(frozen=True, slots=True)
 class Dim:
     """A dimension: exponents of length, time, mass and plane angle. `Dim()` is dimensionless."""
 
-    L: Fraction = Fraction(0)
-    T: Fraction = Fraction(0)
-    M: Fraction = Fraction(0)
-    A: Fraction = Fraction(0)
+    L: Exponent = 0
+    T: Exponent = 0
+    M: Exponent = 0
+    A: Exponent = 0
 
     @staticmethod
-    def of(L: int | Fraction = 0, T: int | Fraction = 0, M: int | Fraction = 0, A: int | Fraction = 0) -> Dim:
-        return Dim(Fraction(L), Fraction(T), Fraction(M), Fraction(A))
+    def of(L: Exponent = 0, T: Exponent = 0, M: Exponent = 0, A: Exponent = 0) -> Dim:
+        return Dim(_exp(Fraction(L)), _exp(Fraction(T)), _exp(Fraction(M)), _exp(Fraction(A)))
 
-    def exponents(self) -> tuple[Fraction, Fraction, Fraction, Fraction]:
+    def exponents(self) -> tuple[Exponent, Exponent, Exponent, Exponent]:
         return (self.L, self.T, self.M, self.A)
 
     def __mul__(self, other: Dim) -> Dim:
-        return Dim(self.L + other.L, self.T + other.T, self.M + other.M, self.A + other.A)
+        return Dim(_exp(self.L + other.L), _exp(self.T + other.T), _exp(self.M + other.M), _exp(self.A + other.A))
 
     def __truediv__(self, other: Dim) -> Dim:
-        return Dim(self.L - other.L, self.T - other.T, self.M - other.M, self.A - other.A)
+        return Dim(_exp(self.L - other.L), _exp(self.T - other.T), _exp(self.M - other.M), _exp(self.A - other.A))
 
-    def __pow__(self, k: Fraction | int) -> Dim:
-        k = Fraction(k)
-        return Dim(self.L * k, self.T * k, self.M * k, self.A * k)
+    def __pow__(self, k: Exponent) -> Dim:
+        if isinstance(k, int) or k.denominator == 1:
+            n = int(k)
+            return Dim(self.L * n, self.T * n, self.M * n, self.A * n)
+        return Dim(_exp(self.L * k), _exp(self.T * k), _exp(self.M * k), _exp(self.A * k))
 
     @property
     def dimensionless(self) -> bool:
@@ -53,11 +67,11 @@ ANGLE = Dim.of(A=1)
 _BASE_SYMBOL = {"L": "m", "T": "s", "M": "kg", "A": "rad"}
 
 
-def _power(symbol: str, k: Fraction) -> str:
+def _power(symbol: str, k: Exponent) -> str:
     if k == 1:
         return symbol
-    if k.denominator == 1:
-        return f"{symbol}^{k.numerator}"
+    if isinstance(k, int) or k.denominator == 1:
+        return f"{symbol}^{int(k)}"
     return f"{symbol}^({k.numerator}/{k.denominator})"
 
 

@@ -29,7 +29,7 @@ from idipsc.backend.common import (
     source_name,
 )
 from idipsc.domain import InputSpec
-from idipsc.pipeline import deep_recursion
+from idipsc.recursion import deep_recursion
 from idipsc.units import format_dim
 
 

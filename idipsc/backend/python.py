@@ -33,7 +33,8 @@ from idipsc.backend.common import (
     mangle_all,
     source_name,
 )
-from idipsc.pipeline import deep_recursion, load_policy
+from idipsc.pipeline import load_policy
+from idipsc.recursion import deep_recursion
 from idipsc.units import format_dim
 
 # Names a generated module must not rebind: keywords, and `mro`, which an Enum refuses as a member name.

@@ -18,7 +18,8 @@ from idipsc.backend.c import C_RESERVED, emit_c
 from idipsc.backend.common import Graph, Guard, In, Num, Par, apply, children, comment_text, lower_policy, mangle_all
 from idipsc.backend.python import PY_RESERVED, emit_python, load_module
 from idipsc.diagnostics import ProgramError
-from idipsc.pipeline import compile_file, deep_recursion
+from idipsc.pipeline import compile_file
+from idipsc.recursion import deep_recursion
 
 from .c_harness import GCC, STRICT, run_gcc
 from .program_strategies import constants, programs, states

@@ -1,0 +1,97 @@
+"""The learning steps experiments chain: record oracle demonstrations, synthesize, repair, score."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from idipsc.analysis.localize import Localization, localize
+from idipsc.demos.examples import Examples, concat
+from idipsc.pipeline import compile_file
+from idipsc.sim.scenarios import CONFIGURATIONS, TIME_LIMIT, Kind
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True, slots=True)
+class DemoSpec:
+    """Which demonstrations: `episodes` noisy episodes of `oracle` from series `seed`, each cut at
+    `time_limit` seconds; episode i is trial (7·i mod 40) + 40·(i div 40), so even a few episodes meet
+    every human count (7 is prime to 40)."""
+
+    oracle: str
+    episodes: int
+    seed: int
+    kind: Kind = "hallway"
+    time_limit: float = TIME_LIMIT
+
+    def trials(self) -> list[int]:
+        n = len(CONFIGURATIONS)
+        return [(7 * i) % n + n * (i // n) for i in range(self.episodes)]
+
+
+def record(spec: DemoSpec, *, progress: Progress | None = None) -> Examples:
+    """Demonstrations of a noisy oracle, recorded the paper's way by the simulator's recorder.
+
+    One episode at a time so that a progress bar can move; each episode's scenario and flaws come from
+    its trial's own generators, so these are the examples of one `record_examples` call (episodes
+    numbered in order), except that each episode's `t` starts at 0.
+    """
+    from idipsc.sim.record import record_examples  # the recorder only when recording
+
+    trials = spec.trials()
+    parts: list[Examples] = []
+    for i, k in enumerate(trials):
+        parts.append(
+            record_examples(spec.oracle, trials=[k], seed=spec.seed, kind=spec.kind, time_limit=spec.time_limit)
+        )
+        if progress:
+            progress(i + 1, len(trials))
+    return concat(parts)
+
+
+def synthesize(examples: Examples, *, timeout: float | None = None, jobs: int = 1) -> str:
+    """A policy from scratch by LDIPS (`idipsc.synth.ldips`, as `idipsc synth` runs it)."""
+    from idipsc.synth import ldips  # z3 and the synthesizer only when learning
+    from idipsc.synth.enumerate import build_features
+
+    start = time.monotonic()
+    features = build_features(examples, depth=2)
+    deadline = None if timeout is None else start + timeout
+    opts = ldips.Options(deadline=deadline, call_timeout=timeout, jobs=jobs)
+    rules, _, _ = ldips.synthesize_policy(examples, features, opts)
+    source = examples.source[0] if len(examples) else "no examples"
+    header = f"// synthesized by LDIPS from {len(examples)} examples ({source})\n"
+    return ldips.policy_text(examples.domain, rules, header)
+
+
+def repair_text(
+    text: str,
+    examples: Examples,
+    *,
+    params_only: bool = False,
+    timeout: float | None = None,
+    jobs: int = 1,
+    path: str = "policy.asp",
+) -> str:
+    """IDIPS repair (`params_only`: SRTR, parameters only) of a policy text; the best text found."""
+    from idipsc.synth.idips import Options, repair  # z3 and the synthesizer only when learning
+
+    res = repair(path, text, examples, None, Options(params_only=params_only, timeout=timeout, jobs=jobs))
+    return res.text
+
+
+def scores(text: str, examples: Examples, path: str = "policy.asp") -> Localization:
+    """Fault localization of a policy text on demonstrations: satisfaction and DEMOS.md's other scores."""
+    comp = compile_file(path, text=text)
+    if comp.policy is None or not comp.ok:
+        raise ValueError(
+            f"{path}: the policy does not compile: " + "; ".join(d.message for d in comp.diagnostics if d.is_error)
+        )
+    return localize(comp.policy, examples)
+
+
+def satisfaction(text: str, examples: Examples, path: str = "policy.asp") -> float:
+    """Demonstration satisfaction of a policy text (open loop, weighted)."""
+    return scores(text, examples, path).satisfaction

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from idipsc.cli import main
 from idipsc.demos.load import save_demos
 
-PIPS = Path("/work/shared/data/pips")
+PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"  # shared/ beside the checkout
 
 
 @pytest.fixture

@@ -15,9 +15,7 @@ from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import build_features
 
-PIPS = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "pips"
-if not PIPS.is_dir():
-    PIPS = Path("/work/shared/data/pips")
+PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"  # shared/ beside the checkout
 
 GENERATOR = """use socnav;
 from GoAlone {

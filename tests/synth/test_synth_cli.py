@@ -14,8 +14,10 @@ from idipsc.pipeline import compile_file
 pytest.importorskip("idipsc.demos.load")
 jsonl = pytest.importorskip("idipsc.demos.jsonl")
 
-TOY = Path("/work/shared/data/pips/examples/toy.json")
-NICE = Path("/work/shared/data/pips/experiments/nice_dipr/merged.json")
+# shared/ stands beside the checkout (as in CI), read-only.
+PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"
+TOY = PIPS / "examples" / "toy.json"
+NICE = PIPS / "experiments" / "nice_dipr" / "merged.json"
 
 RULES = """use socnav;
 from GoAlone { to Halt when !door_open && norm(door_pos) < 1.5 m; }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import abc
 import math
 from collections.abc import Mapping, Sequence
 from typing import ClassVar, cast
@@ -26,7 +27,7 @@ def _vecs(state: Mapping[str, object], key: str) -> list[tuple[float, float]]:
     return [(float(v[0]), float(v[1])) for v in cast(Sequence[Sequence[float]], state[key])]
 
 
-class Oracle:
+class Oracle(abc.ABC):
     """A demonstrator: `oracle(prev, state)` is the action it wants next. Without `reset(rng)` it is exact;
     after `reset(rng)` with `noisy=True` it has this episode's thresholds, slip rate and reaction delay."""
 
@@ -55,8 +56,9 @@ class Oracle:
     def __call__(self, prev: str, state: Mapping[str, object]) -> str:
         return self.decide(prev, state)
 
+    @abc.abstractmethod
     def decide(self, prev: str, state: Mapping[str, object]) -> str:
-        raise NotImplementedError
+        """The action this demonstrator wants after `prev` in `state` (before delay and slips)."""
 
     # Comparisons against named thresholds; near the threshold a noisy demonstrator sometimes slips.
     def lt(self, value: float, key: str) -> bool:

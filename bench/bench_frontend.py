@@ -19,12 +19,15 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from lark import Lark
+
 from idipsc.dims import lower
-from idipsc.parse import _parser, parse_module
+from idipsc.parse import parse_module
 from idipsc.pipeline import compile_file
 from idipsc.printer import format_text
 from idipsc.recursion import deep_recursion
 from idipsc.resolve import resolve_file
+from idipsc.resources import grammar_text
 
 TARGET_S = 2.0
 ACTIONS = ("GoAlone", "Halt", "Follow", "Pass")
@@ -115,7 +118,8 @@ def measure(text: str, path: Path, repeat: int) -> dict[str, tuple[float, float]
         resolved = resolve_file(path, text)
         check = _median(lambda run: lower(resolved), repeat)
         total = _median(lambda run: compile_file(path, variant(run)), repeat)
-        lark_only = _median(lambda run: _parser().parse(variant(run)), repeat)
+        plain = Lark(grammar_text(), parser="lalr", lexer="contextual")  # lark building its own tree
+        lark_only = _median(lambda run: plain.parse(variant(run)), repeat)
     return {"parse": parse, "resolve": resolve, "check": check, "total": total, "lark": lark_only}
 
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import functools
 import threading
-from typing import Any
+from typing import Any, cast
 
-from lark import Lark, Token, Transformer_NonRecursive
+from lark import Lark, Token
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from idipsc import ast
@@ -69,6 +69,29 @@ class _CommentSink(threading.local):
 _comment_sink = _CommentSink()
 
 
+class _Callbacks:
+    """What lark calls on each reduction: the rule's method on the builder of the parse under way."""
+
+    def __init__(self) -> None:
+        self.builder: _Builder | None = None
+
+    def __getattr__(self, rule: str) -> Any:
+        if rule.startswith("_") or not callable(getattr(_Builder, rule, None)):
+            raise AttributeError(rule)  # lark builds (and inlines) its own helper rules
+
+        method = getattr(_Builder, rule)
+
+        def reduce(children: list[Any]) -> Any:
+            assert self.builder is not None
+            return self.builder.build(rule, method, children)
+
+        return reduce
+
+
+_callbacks = _Callbacks()
+_parse_lock = threading.Lock()  # one parser, one current builder: parses (e.g. teach's repair thread) take turns
+
+
 @functools.cache
 def _parser() -> Lark:
     return Lark(
@@ -78,6 +101,7 @@ def _parser() -> Lark:
         keep_all_tokens=True,
         maybe_placeholders=True,
         lexer_callbacks={"COMMENT": _comment_sink.add},
+        transformer=_callbacks,
     )
 
 
@@ -106,15 +130,15 @@ _OPERATOR_TOKENS = frozenset({"OR", "AND", "CMP", "PLUS", "MINUS", "STAR", "SLAS
 _OPERATOR_RULES = frozenset({"bin_op", "un_op", "neg_literal"})
 
 
-class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
+class _Builder:
     """One method per grammar rule, each building the AST class of the same name.
 
-    The parser keeps every token and tracks no positions (lark's position tracking costs 40% of the parse):
-    each node's span runs from its first token to its last, keywords and `;` included.
+    The LALR parser calls them as it reduces (no parse tree is built, and nothing recurses, however deep
+    the nesting). It keeps every token and tracks no positions (lark's position tracking costs 40% of the
+    parse): each node's span runs from its first token to its last, keywords and `;` included.
     """
 
     def __init__(self, file: str) -> None:
-        super().__init__()
         self.s = _SpanMaker(file)
         self.errors: list[Diagnostic] = []
 
@@ -124,27 +148,32 @@ class _Builder(Transformer_NonRecursive):  # type: ignore[type-arg]
             self.errors.append(error("syntax", f"{str(tok)!r} is a keyword and cannot be used as a name",
                                      self.s.token(tok), "rename it, e.g. to " + repr(f"{tok}_")))
 
-    def _call_userfunc(self, tree: Any, new_children: Any = None) -> Any:
-        children = tree.children if new_children is None else new_children
-        rule = str(tree.data)
-        keep = _OPERATOR_TOKENS if rule in _OPERATOR_RULES else frozenset()
-        if rule == "unit_exponent":
-            return "".join(str(c) for c in children if str(c) not in "()")
-        parts = [c for c in children if not isinstance(c, Token) or c.type in _VALUE_TOKENS or c.type in keep]
-        return getattr(self, rule)(self._span(children), parts)
+    def build(self, rule: str, method: Any, children: list[Any]) -> Any:
+        keep = _OPERATOR_TOKENS if rule in _OPERATOR_RULES else _VALUE_TOKENS
+        parts = [c for c in children
+                 if not isinstance(c, Token) or c.type in _VALUE_TOKENS or c.type in keep]
+        return method(self, self._span(children), parts)
 
     def _span(self, children: list[Any]) -> Span:
-        first = next((sp for sp in map(self._span_of, children) if sp is not None), None)
-        last = next((sp for sp in map(self._span_of, reversed(children)) if sp is not None), None)
+        # From the first child's start to the last child's end; placeholders (None) and the exponent text
+        # of `unit_pow` carry no position.
+        first = last = None
+        for c in children:
+            if (c is not None and not isinstance(c, str)) or isinstance(c, Token):
+                first = c
+                break
+        for c in reversed(children):
+            if (c is not None and not isinstance(c, str)) or isinstance(c, Token):
+                last = c
+                break
         if first is None or last is None:
             return Span(self.s.file, 0, 0, 0, 0)
-        return Span(self.s.file, first.line, first.col, last.end_line, last.end_col, first.start_pos, last.end_pos)
+        a = self.s.token(first) if isinstance(first, Token) else first.span
+        b = a if last is first else (self.s.token(last) if isinstance(last, Token) else last.span)
+        return Span(self.s.file, a.line, a.col, b.end_line, b.end_col, a.start_pos, b.end_pos)
 
-    def _span_of(self, child: Any) -> Span | None:
-        if isinstance(child, Token):
-            return self.s.token(child)
-        span = getattr(child, "span", None)
-        return span if isinstance(span, Span) else None
+    def unit_exponent(self, span: Span, children: list[Token]) -> str:
+        return "/".join(str(c) for c in children)  # `2`, `-1`, or `(1/2)` without its parentheses
 
     def unit_atom(self, span: Span, children: list[Any]) -> ast.UnitExpr:
         inner: ast.UnitExpr = children[0]  # `( unit_expr )`
@@ -334,16 +363,18 @@ def parse_module(text: str, file: str = "<string>") -> ast.Module:
 
     Cached: the AST is immutable, and repair and synthesis compile the same stdlib modules again and again.
     """
-    _comment_sink.tokens = []
-    try:
-        tree = _parser().parse(text)
-    except UnexpectedInput as exc:
-        raise ProgramError(_syntax_diagnostic(exc, file, text)) from None
-    finally:
-        comments: list[Token] = _comment_sink.tokens
-        _comment_sink.tokens = []
     builder = _Builder(file)
-    decls = builder.transform(tree)
+    with _parse_lock:
+        _comment_sink.tokens = []
+        _callbacks.builder = builder
+        try:
+            decls = cast(tuple[ast.Decl, ...], _parser().parse(text))
+        except UnexpectedInput as exc:
+            raise ProgramError(_syntax_diagnostic(exc, file, text)) from None
+        finally:
+            comments: list[Token] = _comment_sink.tokens
+            _comment_sink.tokens = []
+            _callbacks.builder = None
     if builder.errors:
         raise ProgramError(builder.errors)
     kept = tuple(ast.Comment(str(c), builder.s.token(c)) for c in comments)

@@ -63,6 +63,7 @@ class _Checker:
         self.cycles_reported: set[frozenset[str]] = set()
         self.inlining: list[str] = []
         self.sigs: dict[str, tuple[tuple[SigType, ...], SigType] | None] = {}
+        self._concrete: dict[int, ir.Type | None] = {}
 
     # ------------------------------------------------------------------ helpers
     def report(self, d: Diagnostic) -> None:
@@ -85,10 +86,12 @@ class _Checker:
         raise AssertionError(t)
 
     def concrete(self, t: ast.TypeExpr) -> ir.Type | None:
-        st = self.sig_type(t, allow_vars=False)
-        if st is None:
-            return None
-        return ir.Type(st.kind, st.dim.fixed)
+        # Every reference to an input asks for its declared type: work it out once per declaration.
+        key = id(t)
+        if key not in self._concrete:
+            st = self.sig_type(t, allow_vars=False)
+            self._concrete[key] = None if st is None else ir.Type(st.kind, st.dim.fixed)
+        return self._concrete[key]
 
     def signature(self, sym: Symbol) -> tuple[tuple[SigType, ...], SigType] | None:
         if sym.name in self.sigs:

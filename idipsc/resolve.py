@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -157,7 +158,9 @@ def _check_actions(out: Resolved) -> None:
                 sym = out.symbols.get(ident.name)
                 if sym is None:
                     known = ", ".join(out.actions) or "none declared"
+                    close = difflib.get_close_matches(ident.name, out.actions, n=1)
                     out.diagnostics.append(error("unknown-action", f"unknown action {ident.name!r}", ident.span,
+                                                 *([f"did you mean {close[0]!r}?"] if close else []),
                                                  f"actions: {known}"))
                 elif sym.kind != "action":
                     out.diagnostics.append(error("unknown-action", f"{ident.name!r} is {sym.kind}, not an action",

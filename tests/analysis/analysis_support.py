@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -79,24 +78,10 @@ PIPS_SENTINEL = (10424.828125, 9530.740234375)  # where pips stores an empty hum
 
 
 def pips_examples(path: str | Path, obstacles: int = 10) -> Examples:
-    """A pips demonstration file through idipsc.demos.pips.read_pips, plus the obstacle list.
+    """A pips demonstration file over its own domain plus the obstacle list `human_states[N]: vec[m]`
+    (which pips' StraightFreePathLength scans), as idipsc.demos.pips.read_pips fills it."""
+    from idipsc.demos.pips import pips_domain, read_pips
 
-    read_pips leaves out `human_states` (a list of poses of varying length), which pips'
-    StraightFreePathLength scans; the tests add it as `human_states[N]: vec[m]`, empty slots at pips'
-    far-away sentinel (which never blocks the path), unless the reader already gives it.
-    """
-    from idipsc.demos.pips import read_pips
-
-    ex = read_pips(path)
-    if ex.domain.input("human_states") is not None:
-        return ex
-    raw = json.loads(Path(path).read_text())
-    poses = np.empty((len(raw), obstacles, 2))
-    poses[:] = PIPS_SENTINEL
-    for i, step in enumerate(raw):
-        for j, human in enumerate(step.get("human_states", [])):
-            poses[i, j] = human["pose"]
-    d = ex.domain
+    d = pips_domain(path).domain
     domain = Domain(d.name, d.actions, (*d.inputs, InputSpec("human_states", "vec", LENGTH, obstacles)))
-    return Examples(domain, {**ex.inputs, "human_states": poses}, ex.prev, ex.next, ex.episode, ex.t,
-                    ex.weight, ex.source, ex.extra)
+    return read_pips(path, target_domain=domain)

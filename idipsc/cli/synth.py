@@ -17,6 +17,7 @@ from idipsc.domain import Domain
 from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import FeatureSpec, FeatureSpecError, build_features, load_feature_spec
+from idipsc.synth.lenient import DEFAULT_LENIENCY
 
 
 def _domain_named(name: str) -> Domain:
@@ -73,11 +74,14 @@ def _report(out: ldips.SynthOutput, loc: Localization | None, seconds: float, n_
               help="processes scoring candidates (the output does not depend on it)")
 @click.option("--window", type=click.IntRange(0), default=None,
               help="keep only examples within K steps of a switch (a speed option, off by default)")
+@click.option("--leniency", type=click.IntRange(0), default=DEFAULT_LENIENCY, show_default=True,
+              help="steps before a demonstrated switch whose 'stay' labels do not count against its line "
+                   "(the demonstrator's reaction delay)")
 @click.option("--salvage", is_flag=True, help="read damaged demonstration files up to the first bad record")
 @guarded
 def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str | None, feature_depth: int,
                   max_atoms: int, features_file: str | None, timeout: float | None, min_score: float,
-                  write_partial: bool, jobs: int, window: int | None, salvage: bool) -> None:
+                  write_partial: bool, jobs: int, window: int | None, leniency: int, salvage: bool) -> None:
     """Synthesize a policy from demonstrations, or fill the holes of SKETCH.asp (first argument)."""
     start = time.monotonic()
     sketch = inputs[0] if inputs[0].endswith(".asp") else None
@@ -113,7 +117,7 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
     except FeatureSpecError as exc:
         raise click.BadParameter(str(exc), param_hint="--features") from exc
     opts = ldips.Options(max_atoms=max_atoms, deadline=None if timeout is None else start + timeout,
-                         call_timeout=timeout, jobs=jobs)
+                         call_timeout=timeout, jobs=jobs, leniency=leniency)
     out_path = output or (sketch or "synthesized.asp")
     if comp is not None:
         try:

@@ -13,12 +13,14 @@ import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
+from idipsc.analysis.localize import episode_order
 from idipsc.demos.examples import Examples
 from idipsc.domain import Domain
 from idipsc.pipeline import Compilation
 from idipsc.resources import stdlib_path
 from idipsc.synth import params as P
 from idipsc.synth.enumerate import FeatureSet
+from idipsc.synth.lenient import DEFAULT_LENIENCY, late_stays
 from idipsc.synth.predicates import SynthResult, synthesize_predicate
 from idipsc.synth.render import feature_slug, fresh_name, literal, param_decl, render
 from idipsc.units import format_dim
@@ -59,6 +61,7 @@ class Options:
     deadline: float | None = None  # time.monotonic() instant for the whole run
     call_timeout: float | None = None  # seconds per predicate search
     jobs: int = 1
+    leniency: int = DEFAULT_LENIENCY  # steps before a switch whose "stay" labels do not count against it
 
     def call_deadline(self) -> float | None:
         ends = [d for d in (self.deadline, None if self.call_timeout is None
@@ -114,10 +117,16 @@ def synthesize_policy(examples: Examples, features: FeatureSet, opts: Options) -
     reports: list[RuleReport] = []
     timed_out = False
     w = examples.weight
+    order = episode_order(examples)
 
-    def learn(reach: BoolArray, b: int, max_atoms: int) -> SynthResult:
+    def negatives(reach: BoolArray, a: int, b: int) -> BoolArray:
+        late = late_stays(examples, a, b, opts.leniency, order)
+        out: BoolArray = reach & (examples.next != b) & ~late
+        return out
+
+    def learn(reach: BoolArray, a: int, b: int, max_atoms: int) -> SynthResult:
         pos = reach & (examples.next == b)
-        return synthesize_predicate(features, pos, reach & ~pos, w, max_atoms=max_atoms,
+        return synthesize_predicate(features, pos, negatives(reach, a, b), w, max_atoms=max_atoms,
                                     param_prefix=_slug(actions[b]), taken_names=frozenset(taken),
                                     deadline=opts.call_deadline(), jobs=opts.jobs)
 
@@ -134,15 +143,15 @@ def synthesize_policy(examples: Examples, features: FeatureSet, opts: Options) -
             reports.append(RuleReport(src, actions[b], "false", 1.0 - _share(pos, reach, w),
                                       int(pos.sum()), int((reach & ~pos).sum()), False))
         targets = [b for b in targets if b not in hopeless]
-        first = {b: learn(reach, b, opts.max_atoms) for b in targets}
+        first = {b: learn(reach, a, b, opts.max_atoms) for b in targets}
         timed_out |= any(r.timed_out for r in first.values())
         for k, b in enumerate(sorted(targets, key=lambda b: (-round(first[b].score, 9), b))):
             if k and opts.deadline is not None and time.monotonic() > opts.deadline:
                 timed_out = True
                 break
             pos = reach & (examples.next == b)
-            neg = reach & ~pos
-            res = first[b] if k == 0 else learn(reach, b, opts.max_atoms)
+            neg = negatives(reach, a, b)
+            res = first[b] if k == 0 else learn(reach, a, b, opts.max_atoms)
             timed_out |= res.timed_out
             kept = bool(pos.any()) and _beats_false(res, neg, pos, w)
             reports.append(RuleReport(src, actions[b], res.text, res.score, int(pos.sum()), int(neg.sum()),

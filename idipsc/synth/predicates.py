@@ -29,6 +29,8 @@ NESTED_FEATURES, NESTED_CUTS = 2, 2  # the (smaller) seeding of the pair search 
 # it the search spends its atoms on label noise (a few flipped examples each).
 ATOM_COST = 0.002
 ATOM_COST_EXAMPLES = 2.0  # … and at least this many (mean-weight) examples
+# Positives this rare (as a share of the negatives' weight) also seed the search with balanced-weight filters.
+BALANCE_BELOW = 0.25
 Z3_POLISH_LIMIT = 300  # examples up to which z3 re-solves all thresholds of the winner jointly (slow beyond)
 
 
@@ -143,12 +145,26 @@ class _Search:
         seeds = [_Atom(-1 - i, None, None, b.values[self.used]) for i, b in enumerate(self.fs.bools)]
         for i in ranked[:first]:
             seeds.append(self.atom(i, fit.op(i), fit.theta(i)))
-            masks, atoms = P.cut_masks(self.V[i], self.pos, self.neg)
-            pick = np.linspace(0, len(atoms) - 1, num=min(cuts, len(atoms))).round().astype(int)
-            for j in sorted(set(pick.tolist())):
-                op, theta = atoms[j]
-                seeds.append(_Atom(i, op, theta, masks[j]))
+            seeds += self.cut_seeds(i, cuts)
+        # With rare positives (a switch among thousands of stays) no single atom beats "false" by count,
+        # and the ranking above is noise; the first atom of a good conjunction is a filter that keeps the
+        # positives and drops most negatives. Ranking by balanced weights finds those filters.
+        pos_total, neg_total = float((self.w * self.pos).sum()), float((self.w * self.neg).sum())
+        if 0.0 < pos_total < BALANCE_BELOW * neg_total:
+            bal = self.sorted.scan(self.w * self.pos * (neg_total / pos_total), self.w * self.neg)
+            have = set(ranked[:first])
+            filters = sorted((i for i in range(len(self.V)) if bal.ok[i] and i not in have),
+                             key=lambda i: (-round(float(bal.score[i]) / self.tol), self.depth[i], i))
+            for i in filters[:first]:
+                seeds.append(self.atom(i, bal.op(i), bal.theta(i)))
+                seeds += self.cut_seeds(i, cuts)
         return seeds
+
+    def cut_seeds(self, i: int, cuts: int) -> list[_Atom]:
+        """`cuts` atoms of feature i at label boundaries spread over its range."""
+        masks, atoms = P.cut_masks(self.V[i], self.pos, self.neg)
+        pick = np.linspace(0, len(atoms) - 1, num=min(cuts, len(atoms))).round().astype(int)
+        return [_Atom(i, atoms[j][0], atoms[j][1], masks[j]) for j in sorted(set(pick.tolist()))]
 
     def extend(self, bases: list[_Cand]) -> list[_Cand]:
         """Each base `B` extended to `B && A` and `B || A` with the best partner atom A (exact given B)."""

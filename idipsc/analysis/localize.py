@@ -24,6 +24,8 @@ import numpy as np
 import numpy.typing as npt
 
 from idipsc import ir
+from idipsc.analysis.episodes import EpisodeOrder, episode_order
+from idipsc.analysis.lenient import LateStays
 from idipsc.analysis.vector import decide_from, rule_values, transition_table
 from idipsc.demos.examples import BoolArray, Examples, FloatArray, IntArray
 
@@ -80,6 +82,8 @@ class Localization:
     matched_policy_switches: int
     tolerance: int
     min_score: float
+    lenient_satisfaction: float  # satisfaction that forgives switching up to `leniency` steps early
+    leniency: int
 
     @property
     def faulty(self) -> tuple[TransitionScore, ...]:
@@ -102,6 +106,8 @@ class Localization:
             "matched_policy_switches": self.matched_policy_switches,
             "tolerance": self.tolerance,
             "min_score": self.min_score,
+            "lenient_satisfaction": self.lenient_satisfaction,
+            "leniency": self.leniency,
         }
 
 
@@ -112,7 +118,7 @@ def _share(mask: BoolArray, weight: FloatArray) -> float:
 
 
 def _line_scores(policy: ir.Policy, examples: Examples, values: Mapping[int, BoolArray], decision: IntArray,
-                 min_score: float) -> tuple[TransitionScore, ...]:
+                 min_score: float, late: LateStays) -> tuple[TransitionScore, ...]:
     index = {a: k for k, a in enumerate(policy.domain.actions)}
     # taken[a]: an earlier line out of a already holds on the example, so later lines never see it
     taken = {a: np.zeros(len(examples), dtype=np.bool_) for a in policy.domain.actions}
@@ -122,17 +128,20 @@ def _line_scores(policy: ir.Policy, examples: Examples, values: Mapping[int, Boo
         reach = (examples.prev == src) & ~taken[rule.source]
         holds = values[i]
         wanted = examples.next == tgt
-        pos, neg = reach & wanted, reach & ~wanted
+        pos, neg = reach & wanted, reach & ~wanted & ~late(src, tgt)
         fp = neg & holds
         fn = pos & ~holds & (decision != tgt)
         w = examples.weight
         total = float(w[reach].sum())
         score = 1.0 if total == 0.0 else 1.0 - float(w[fp].sum() + w[fn].sum()) / total
+        # Where stays dominate (a switch among thousands of steps), a line can score above min_score
+        # while it fires wrongly far more often than rightly; such a line is faulty too.
+        misfires = float(w[fp].sum()) > float(w[pos & holds].sum())
         out.append(TransitionScore(
             source=rule.source, target=rule.target, line=rule.line, rule_index=i,
             positives=int(pos.sum()), negatives=int(neg.sum()),
             false_positives=int(fp.sum()), false_negatives=int(fn.sum()),
-            score=score, faulty=score < min_score,
+            score=score, faulty=score < min_score or misfires,
             false_positive_examples=np.flatnonzero(fp), false_negative_examples=np.flatnonzero(fn),
         ))
         taken[rule.source] = taken[rule.source] | (reach & holds)
@@ -150,32 +159,6 @@ def _missing(policy: ir.Policy, examples: Examples) -> tuple[tuple[MissingTransi
                for p in np.flatnonzero(counts) if (actions[p // k], actions[p % k]) not in have]
     missing.sort(key=lambda m: (-m.count, actions.index(m.source), actions.index(m.target)))
     return tuple(missing), sum(m.count for m in missing)
-
-
-@dataclass(frozen=True, eq=False)
-class EpisodeOrder:
-    """The examples in episode order: `order[j]` is the j-th example by (episode, t, file position),
-    `step[j]` its step number in its episode, `start[j]` the position (in that order) of its first step."""
-
-    order: IntArray
-    step: IntArray
-    start: IntArray
-
-
-def episode_order(examples: Examples) -> EpisodeOrder:
-    """Where each example stands in its episode (recall/precision and the closed-loop replay need it)."""
-    n = len(examples)
-    ep, t = examples.episode, examples.t
-    # recordings are nearly always stored in episode order already: check in O(n) before sorting
-    if n == 0 or bool(np.all((ep[1:] > ep[:-1]) | ((ep[1:] == ep[:-1]) & (t[1:] >= t[:-1])))):
-        order = np.arange(n, dtype=np.int64)
-    else:
-        order = np.lexsort((np.arange(n), t, ep)).astype(np.int64)
-    ep = ep[order]
-    starts = np.ones(n, dtype=np.bool_)
-    starts[1:] = ep[1:] != ep[:-1]
-    start = np.maximum.accumulate(np.where(starts, np.arange(n), 0)).astype(np.int64)
-    return EpisodeOrder(order, np.arange(n, dtype=np.int64) - start, start)
 
 
 def _switch_match(a_key: IntArray, b_key: IntArray, k: int) -> BoolArray:
@@ -270,13 +253,19 @@ def closed_loop_actions(policy: ir.Policy, examples: Examples, values: Mapping[i
 
 
 def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] | None = None, *,
-             min_score: float = 0.9, tolerance: int = 3) -> Localization:
-    """Score every `to` line of `policy` on `examples` (which must be of the policy's domain)."""
+             min_score: float = 0.9, tolerance: int = 3, leniency: int = 0) -> Localization:
+    """Score every `to` line of `policy` on `examples` (which must be of the policy's domain).
+
+    With `leniency` k > 0, the stays within k steps before a demonstrated switch a1 → a2 are not false
+    positives of a line a1 → a2 (the demonstrator's reaction delay, see lenient.py), and
+    `lenient_satisfaction` counts such early switches as agreeing; `satisfaction` is always the plain one.
+    """
     if examples.domain.actions != policy.domain.actions:
         raise ValueError("examples and policy have different actions; load the demos against the policy")
     values = rule_values(policy, examples, params)
     decision = decide_from(policy, values, examples.prev)
-    lines = _line_scores(policy, examples, values, decision, min_score)
+    late = LateStays(examples, leniency)
+    lines = _line_scores(policy, examples, values, decision, min_score, late)
     missing, unexplained = _missing(policy, examples)
     w = examples.weight
     eo = episode_order(examples)
@@ -285,6 +274,7 @@ def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] 
     closed = closed_loop_actions(policy, examples, values, eo)
     return Localization(
         satisfaction=_share(decision == examples.next, w),
+        lenient_satisfaction=_share((decision == examples.next) | late.forgiven(decision), w),
         examples=len(examples),
         transitions=lines,
         unexplained=unexplained,
@@ -299,6 +289,7 @@ def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] 
         matched_policy_switches=n_right,
         tolerance=tolerance,
         min_score=min_score,
+        leniency=leniency,
     )
 
 

@@ -116,6 +116,9 @@ def sim(
               help="humans in every episode (default: the 40 configurations' counts in turn)")
 @click.option("--time-limit", type=click.FloatRange(0.1, 3600.0), default=TIME_LIMIT, show_default=True)
 @click.option("--exact", is_flag=True, help="a flawless demonstrator: no delay, jitter or slips")
+@click.option("--correct", "correct", type=click.Path(dir_okay=False), default=None, metavar="POLICY",
+              help="let POLICY (.asp or a built-in) drive and record the demonstrator's corrections of it "
+                   "(the paper's iterate step) instead of running a fixed action between interrupts")
 @guarded
 def record(
     oracle: str,
@@ -126,15 +129,27 @@ def record(
     humans: int | None,
     time_limit: float,
     exact: bool,
+    correct: str | None,
 ) -> None:
-    """Record demonstrations the way the paper does: the robot runs its current action, the demonstrator
-    interrupts, optionally rewinds, and picks the transition."""
+    """Record demonstrations the way the paper does: the robot runs its current action (or, with
+    --correct, the policy's choice), the demonstrator interrupts, optionally rewinds, and picks the
+    transition."""
     from idipsc.sim.record import record as record_demos
 
     _output_kind(output, (".mcap", ".jsonl"), "-o")
-    rec = record_demos(
-        oracle, episodes, seed, kind=scenario, humans=humans, time_limit=time_limit, noisy=not exact
-    )
+    from idipsc.sim.runner import PolicyError, load_policy
+
+    try:
+        policy = None if correct is None else load_policy(correct)
+    except PolicyError as exc:
+        raise click.BadParameter(str(exc), param_hint="--correct") from exc
+    try:
+        rec = record_demos(
+            oracle, episodes, seed, kind=scenario, humans=humans, time_limit=time_limit, noisy=not exact,
+            policy=policy,
+        )
+    except PolicyError as exc:  # it loaded, but answered something that is not an action
+        raise click.ClickException(f"{correct}: {exc}") from exc
     ex = rec.examples
     switches = int((ex.prev != ex.next).sum())
     _write_demos(output, ex, [e.steps for e in rec.episodes], rec.offsets)

@@ -9,6 +9,7 @@ from typing import Any
 
 import click
 
+from idipsc.analysis.lenient import DEFAULT_LENIENCY
 from idipsc.analysis.localize import Localization, localize
 from idipsc.cli.base import EXIT_INTERNAL, EXIT_NO_SOLUTION, guarded, main, write_atomic
 from idipsc.demos.examples import Examples
@@ -17,7 +18,6 @@ from idipsc.domain import Domain
 from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import FeatureSpec, FeatureSpecError, build_features, load_feature_spec
-from idipsc.synth.lenient import DEFAULT_LENIENCY
 
 
 def _domain_named(name: str) -> Domain:

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from idipsc.demos.examples import Examples
+from idipsc.demos.examples import Examples, concat
 from idipsc.eval import learn, plots
 from idipsc.eval.report import Check, code_block, dump_json, write_markdown
 from idipsc.eval.social import SOCIAL
@@ -33,6 +33,7 @@ class Sizes:
     adapt_episodes: int
     adapt_time_limit: float
     door_episodes: int
+    door_rounds: int  # the paper's iterate step: deploy the door policy, record corrections, repair again
     learn_timeout: float
 
 
@@ -44,6 +45,7 @@ FULL = Sizes(
     adapt_episodes=10,
     adapt_time_limit=15.0,
     door_episodes=10,
+    door_rounds=2,
     learn_timeout=600.0,
 )
 QUICK = Sizes(
@@ -54,6 +56,7 @@ QUICK = Sizes(
     adapt_episodes=3,
     adapt_time_limit=10.0,
     door_episodes=3,
+    door_rounds=1,
     learn_timeout=90.0,
 )
 
@@ -146,7 +149,7 @@ class Context:
         self.note(
             f"repairing {base} into {name} with {len(demos)} examples{' (parameters only)' if params_only else ''} …"
         )
-        return learn.repair_text(
+        text = learn.repair_text(
             self.policy(base),
             demos,
             params_only=params_only,
@@ -154,6 +157,29 @@ class Context:
             jobs=self.jobs,
             path=f"{name}.asp",
         )
+        if demos_name in ("door", "greedy-door"):
+            text = self._iterate(name, text, demos_name, demos)
+        return text
+
+    def _iterate(self, name: str, text: str, demos_name: str, demos: Examples) -> str:
+        """The paper's iterate step for the door policies: deploy the repaired policy in new door episodes
+        with the demonstrator correcting it as it drives, and repair again with every example so far.
+
+        The first demonstrations show the door from the demonstrator's own driving and never meet the
+        policy's own mistakes (say, following someone into the closed door); corrections do."""
+        oracle, kind, offset = DEMO_SETS[demos_name]
+        gathered = [demos]
+        for r in range(1, self.sizes.door_rounds + 1):
+            # their own trial series: seed·1000 + 100·round + the set's offset
+            spec = learn.DemoSpec(oracle, self.sizes.door_episodes, self.seed * 1000 + 100 * r + offset, kind)
+            self.note(f"{name}: recording {spec.episodes} episodes of corrections (round {r}) …")
+            gathered.append(learn.record(spec, progress=self.progress(f"corrections {name} {r}"), correct=text,
+                                         path=f"{name}.asp"))
+            every = concat(gathered)
+            self.note(f"{name}: repairing again with {len(every)} examples …")
+            text = learn.repair_text(text, every, timeout=self.sizes.learn_timeout, jobs=self.jobs,
+                                     path=f"{name}.asp")
+        return text
 
     # -- trials ----------------------------------------------------------------------------------------
     def plan(self, kind: Kind) -> Plan:

@@ -31,20 +31,30 @@ class DemoSpec:
         return [(7 * i) % n + n * (i // n) for i in range(self.episodes)]
 
 
-def record(spec: DemoSpec, *, progress: Progress | None = None) -> Examples:
-    """Demonstrations of a noisy oracle, recorded the paper's way by the simulator's recorder.
+def record(spec: DemoSpec, *, progress: Progress | None = None, correct: str | None = None,
+           path: str = "policy.asp") -> Examples:
+    """Demonstrations of a noisy oracle, recorded the paper's way by the simulator's recorder; with
+    `correct` (a policy text, standing for `path`), the oracle's corrections of that policy as it drives.
 
     One episode at a time so that a progress bar can move; each episode's scenario and flaws come from
     its trial's own generators, so these are the examples of one `record_examples` call (episodes
     numbered in order), except that each episode's `t` starts at 0.
     """
+    from idipsc.eval.trials import InterpretedPolicy
     from idipsc.sim.record import record_examples  # the recorder only when recording
 
+    policy = None
+    if correct is not None:
+        comp = compile_file(path, text=correct)
+        if comp.policy is None or not comp.ok:
+            raise ValueError(f"{path}: the policy to correct does not compile")
+        policy = InterpretedPolicy(comp.policy)
     trials = spec.trials()
     parts: list[Examples] = []
     for i, k in enumerate(trials):
         parts.append(
-            record_examples(spec.oracle, trials=[k], seed=spec.seed, kind=spec.kind, time_limit=spec.time_limit)
+            record_examples(spec.oracle, trials=[k], seed=spec.seed, kind=spec.kind, time_limit=spec.time_limit,
+                            policy=policy)
         )
         if progress:
             progress(i + 1, len(trials))

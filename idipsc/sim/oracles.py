@@ -190,10 +190,10 @@ class Door(Oracle):
     """Halts before a closed door and goes when it opens; otherwise behaves as its base demonstrator."""
 
     name = "door"
-    # Braking from v_max takes 1.125 m: stopping from 2.8 m (±10%, after up to 0.5 s of delay) ends between
-    # 0.6 and 2 m from the door, near enough for it to open, never against it. Held up short of `door_near`
-    # (by people), the demonstrator lets the robot roll on slowly until the door can see it.
-    NOMINAL: ClassVar[Mapping[str, float]] = {"door_stop": 2.8, "door_near": 2.2, "creep": 0.3}
+    # Braking from v_max takes 1.125 m, and up to 0.5 s of delay another 0.75 m: halting from 2.8 m (±10%)
+    # ends between 0.6 and 3.1 m from the door, never against it and always where the door can see the
+    # robot (world.DOOR_TRIGGER), so the demonstrator simply waits until the door opens.
+    NOMINAL: ClassVar[Mapping[str, float]] = {"door_stop": 2.8}
 
     def __init__(self, base: Oracle, *, noisy: bool = False) -> None:
         super().__init__(noisy=noisy)
@@ -207,11 +207,6 @@ class Door(Oracle):
     def decide(self, prev: str, state: Mapping[str, object]) -> str:
         s = _Scene(state)
         if not s.door_open and s.door_ahead and self.lt(s.door_dist, "door_stop"):
-            short = self.gt(s.door_dist, "door_near")
-            if short and (prev == "Halt" or self.lt(s.rvx, "creep")):
-                base = self.base.decide(prev, state)
-                if base != "Halt":
-                    return base
             return "Halt"
         return self.base.decide(prev, state)
 

@@ -13,7 +13,7 @@ from idipsc.demos.examples import Examples
 from idipsc.domain import SOCNAV, Domain
 from idipsc.sim import controllers
 from idipsc.sim.oracles import Oracle, make_oracle
-from idipsc.sim.runner import Step
+from idipsc.sim.runner import Policy, PolicyError, Step
 from idipsc.sim.scenarios import TIME_LIMIT, Kind, Scenario, trial_rng, trial_scenario
 from idipsc.sim.state import Observation, observe
 from idipsc.sim.world import DT_PHYSICS, Snapshot, World
@@ -45,7 +45,12 @@ class Recording:
 
 
 def record_episode(
-    oracle: Oracle, scenario: Scenario, rng: np.random.Generator, *, max_time: float | None = None
+    oracle: Oracle,
+    scenario: Scenario,
+    rng: np.random.Generator,
+    *,
+    max_time: float | None = None,
+    policy: Policy | None = None,
 ) -> Episode:
     """One episode of interrupt-and-rewind recording with `oracle` (reset with `rng` first).
 
@@ -53,6 +58,11 @@ def record_episode(
     perceived `delay_steps` ago; when it wants a' ≠ a it interrupts, rewinds n steps (n up to its delay,
     never before its previous transition), labels ⟨a, s_{t−n}, a'⟩ and the run continues from there with
     a'. Every kept step is an example: ⟨a, s, a⟩ while nobody interrupts.
+
+    With `policy`, the policy drives instead of a fixed action (the paper's iterate step: deploy the
+    repaired policy, correct it where it goes wrong): each step the policy proposes its next action, the
+    demonstrator lets it run when it agrees (the example is ⟨a, s, proposed⟩) and interrupts as above
+    when it wants something else, so the examples gather exactly where the policy fails.
     """
     oracle.reset(rng)
     world = World(scenario)
@@ -69,9 +79,14 @@ def record_episode(
         history.append((world.snapshot(), obs, mem.copy()))
         seen = history[max(i - oracle.delay_steps, last_switch)][1]
         wanted = oracle(action, seen.state)
-        if wanted != action:
+        proposed = action if policy is None else policy(action, obs.state)
+        if proposed not in SOCNAV.actions:
+            raise PolicyError(f"the policy answered {proposed!r}, which is not one of {', '.join(SOCNAV.actions)}")
+        if wanted != proposed:
             n = 0
-            if i > last_switch and float(rng.random()) < REWIND_PROBABILITY:
+            # A late demonstrator rewinds to where it should have switched; vetoing the policy's switch
+            # ("stay") happens before anything went wrong and needs no rewind.
+            if wanted != action and i > last_switch and float(rng.random()) < REWIND_PROBABILITY:
                 n = min(oracle.delay_steps, i - last_switch)
             if n:
                 rewinds += 1
@@ -81,11 +96,14 @@ def record_episode(
                 del steps[i - n :]
             steps.append(Step(round(world.t, 6), action, wanted, obs.state, world.frame(wanted)))
             transitions += 1
-            mem = controllers.switch(wanted, world, obs)
-            action = wanted
-            last_switch = len(history)
+            chosen = wanted
         else:
-            steps.append(Step(round(world.t, 6), action, action, obs.state, world.frame(action)))
+            steps.append(Step(round(world.t, 6), action, proposed, obs.state, world.frame(proposed)))
+            chosen = proposed
+        if chosen != action:
+            mem = controllers.switch(chosen, world, obs)
+            action = chosen
+            last_switch = len(history)
         world.step(controllers.command(action, world, obs, mem))
     return Episode(scenario, tuple(steps), rewinds, transitions)
 
@@ -99,9 +117,11 @@ def record(
     humans: int | None = None,
     time_limit: float = TIME_LIMIT,
     noisy: bool = True,
+    policy: Policy | None = None,
 ) -> Recording:
     """Recorded episodes of a demonstrator: `episodes` of them (trials 0, 1, …) or exactly these trial
     indices; the episode of trial k uses trial k's scenario of series `seed` and its own generator.
+    With `policy`, the demonstrator corrects that policy as it drives (see `record_episode`).
 
     The door demonstrators default to the door scenario, the others to the hallway.
     """
@@ -112,7 +132,7 @@ def record(
     eps: list[Episode] = []
     for k in trials:
         scenario = trial_scenario(kind, seed, k, humans, time_limit=time_limit)
-        eps.append(record_episode(oracle, scenario, trial_rng(seed, k, 2)))
+        eps.append(record_episode(oracle, scenario, trial_rng(seed, k, 2), policy=policy))
     examples, offsets = examples_from_episodes(
         [e.steps for e in eps], source=f"oracle:{oracle_name}", domain=SOCNAV
     )
@@ -128,10 +148,11 @@ def record_examples(
     humans: int | None = None,
     time_limit: float = TIME_LIMIT,
     noisy: bool = True,
+    policy: Policy | None = None,
 ) -> Examples:
     """Just the examples of `record` for these trial indices (what the experiments need)."""
     return record(
-        oracle_name, trials, seed, kind=kind, humans=humans, time_limit=time_limit, noisy=noisy
+        oracle_name, trials, seed, kind=kind, humans=humans, time_limit=time_limit, noisy=noisy, policy=policy
     ).examples
 
 

@@ -15,6 +15,7 @@ import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
+from idipsc.analysis.lenient import DEFAULT_LENIENCY, LateStays
 from idipsc.analysis.localize import Localization, localize
 from idipsc.demos.examples import Examples, concat
 from idipsc.diagnostics import ProgramError, error
@@ -44,6 +45,7 @@ class Options:
     feature_depth: int = 2
     max_atoms: int = 3
     tolerance: int = 3
+    leniency: int = DEFAULT_LENIENCY  # steps before a demonstrated switch whose stays are not held against it
     features: FeatureSpec | None = None
     seed: int = 0
 
@@ -125,9 +127,11 @@ def _key(policy: ir.Policy, i: int) -> tuple[str, str, int]:
     return r.source, r.target, nth
 
 
-def _satisfaction(policy: ir.Policy, ex: Examples, params: dict[str, float]) -> float:
+def _satisfaction(policy: ir.Policy, ex: Examples, params: dict[str, float], late: LateStays) -> float:
+    """Lenient satisfaction (switching a few steps before the demonstrator did counts as agreeing)."""
     total = float(ex.weight.sum())
-    ok = vector.decide(policy, ex, params) == ex.next
+    decision = vector.decide(policy, ex, params)
+    ok = (decision == ex.next) | late.forgiven(decision)
     return 1.0 if total == 0 else float(ex.weight[ok].sum()) / total
 
 
@@ -149,6 +153,9 @@ class _Run:
         # Synthesis and SRTR fit the new and the kept demonstrations together, so a repair that serves the new
         # ones at the expense of the old is not even proposed; scores and --min-score are on the new ones.
         self.train = concat([demos, keep]) if keep is not None and len(keep) else demos
+        self.late_demos = LateStays(demos, opts.leniency)
+        self.late_train = self.late_demos if self.train is demos else LateStays(self.train, opts.leniency)
+        self.late_keep = LateStays(keep if keep is not None else demos, opts.leniency)
         self.deadline = None if opts.timeout is None else time.monotonic() + opts.timeout
         self.features: FeatureSet | None = None
         self.changes: list[Change] = []
@@ -180,8 +187,9 @@ class _Run:
 
     def _scored(self, text: str, comp: Compilation, policy: ir.Policy, edits: tuple[edit.Edit, ...]) -> _State:
         params = policy.default_params()
-        loc = localize(policy, self.demos, params, min_score=self.opts.min_score, tolerance=self.opts.tolerance)
-        keep = None if self.keep is None else _satisfaction(policy, self.keep, params)
+        loc = localize(policy, self.demos, params, min_score=self.opts.min_score, tolerance=self.opts.tolerance,
+                       leniency=self.opts.leniency)
+        keep = None if self.keep is None else _satisfaction(policy, self.keep, params, self.late_keep)
         return _State(text, comp, policy, params, loc, keep, edits)
 
     def remaining(self) -> float | None:
@@ -215,7 +223,8 @@ class _Run:
     def _better(self, new: _State, rule_key: tuple[str, str, int] | None) -> bool:
         """Whether a state lifts the rule's score without losing satisfaction (new or kept demos)."""
         old = self.state
-        if new.loc.satisfaction < old.loc.satisfaction - 1e-12:
+        # lenient: a line that now switches a step or two before the demonstrator did is no loss
+        if new.loc.lenient_satisfaction < old.loc.lenient_satisfaction - 1e-12:
             return False
         if old.keep_sat is not None and new.keep_sat is not None and new.keep_sat < old.keep_sat - 1e-12:
             return False
@@ -258,7 +267,7 @@ class _Run:
             idx = next((i for i in range(len(state.policy.rules)) if _key(state.policy, i) == key), None)
             if idx is None:
                 return np.zeros(len(self.demos), dtype=np.bool_)
-            values, masks, _ = rule_masks(state.policy, self.demos, state.params)
+            values, masks, _ = rule_masks(state.policy, self.demos, state.params, self.late_demos)
             pos, neg = masks[idx]
             return (pos & values[idx]) | (neg & ~values[idx])
 
@@ -310,7 +319,7 @@ class _Run:
                 self.notes.append(note)
         if not free:
             return None
-        _, masks, _ = rule_masks(base.policy, self.train, base.params)
+        _, masks, _ = rule_masks(base.policy, self.train, base.params, self.late_train)
         targets = []
         try:
             for j, r in enumerate(base.policy.rules):
@@ -350,7 +359,7 @@ class _Run:
             return None
         # Lines of a block with several sources share one predicate text: repair it on all their examples.
         group = [j for j, r in enumerate(base.policy.rules) if r.pred_span == rule.pred_span]
-        values, masks, _ = rule_masks(base.policy, self.train, base.params)
+        values, masks, _ = rule_masks(base.policy, self.train, base.params, self.late_train)
         pos = np.logical_or.reduce([masks[j][0] for j in group])
         neg = np.logical_or.reduce([masks[j][1] for j in group])
         text = base.text[rule.pred_span.start_pos : rule.pred_span.end_pos]
@@ -387,8 +396,9 @@ class _Run:
             if self.out_of_time():
                 return False
             _, _, end = rule_masks(st.policy, self.train, st.params)
-            pos = end[m.source] & (self.train.next == st.policy.domain.actions.index(m.target))
-            neg = end[m.source] & ~pos
+            actions = st.policy.domain.actions
+            pos = end[m.source] & (self.train.next == actions.index(m.target))
+            neg = end[m.source] & ~pos & ~self.late_train(actions.index(m.source), actions.index(m.target))
             if not pos.any():
                 continue
             h = synthesize_predicate(
@@ -440,20 +450,19 @@ class _Run:
         st = self.state
         key = _key(st.policy, i)
         tuned = self.optimize(st, i)
-        if tuned is not None and (
-            self.opts.params_only or (self.score_of(tuned.state, key) or 0.0) >= self.opts.min_score
-        ):
+        if tuned is not None and self.opts.params_only:
             return self.commit([tuned])
         if self.opts.params_only or self.out_of_time():
             return False
-        chains: list[list[_Cand]] = []
+        chains: list[list[_Cand]] = [[tuned]] if tuned is not None else []
         plain = self.extend_rule(st, i)
         if plain is not None:
             chains.append([plain])
         perfect = plain is not None and self.score_of(plain.state, key) == 1.0
         if tuned is not None and not perfect and not self.out_of_time():  # nothing to gain past a perfect P'
             on_top = self.extend_rule(tuned.state, i)
-            chains.append([tuned] if on_top is None else [tuned, on_top])
+            if on_top is not None:
+                chains.append([tuned, on_top])
 
         def rank(c: list[_Cand]) -> tuple[float, float, int]:
             return self.score_of(c[-1].state, key) or 0.0, c[-1].state.loc.satisfaction, -len(c)

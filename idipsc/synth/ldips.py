@@ -13,14 +13,14 @@ import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
-from idipsc.analysis.localize import episode_order
+from idipsc.analysis.episodes import episode_order
+from idipsc.analysis.lenient import DEFAULT_LENIENCY, late_stays
 from idipsc.demos.examples import Examples
 from idipsc.domain import Domain
 from idipsc.pipeline import Compilation
 from idipsc.resources import stdlib_path
 from idipsc.synth import params as P
 from idipsc.synth.enumerate import FeatureSet
-from idipsc.synth.lenient import DEFAULT_LENIENCY, late_stays
 from idipsc.synth.predicates import SynthResult, synthesize_predicate
 from idipsc.synth.render import feature_slug, fresh_name, literal, param_decl, render
 from idipsc.units import format_dim

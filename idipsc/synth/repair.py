@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
+from idipsc.analysis.lenient import LateStays
 from idipsc.demos.examples import Examples
 from idipsc.synth.enumerate import FeatureSet
 from idipsc.synth.predicates import SynthResult, synthesize_predicate
@@ -206,10 +207,11 @@ def with_rule(policy: ir.Policy, source: str, target: str, pred: ir.Expr, params
 
 
 def rule_masks(
-    policy: ir.Policy, ex: Examples, params: dict[str, float]
+    policy: ir.Policy, ex: Examples, params: dict[str, float], late: LateStays | None = None
 ) -> tuple[dict[int, BoolArray], list[tuple[BoolArray, BoolArray]], dict[str, BoolArray]]:
     """Each rule's value, its (positive, negative) examples among those reaching it, and what reaches
-    the end of each source's lines."""
+    the end of each source's lines. With `late`, the stays just before a demonstrated switch of a
+    rule's pair are not among its negatives (see analysis/lenient.py)."""
     values = vector.rule_values(policy, ex, params)
     index = {a: k for k, a in enumerate(policy.domain.actions)}
     taken = {a: np.zeros(len(ex), dtype=np.bool_) for a in policy.domain.actions}
@@ -217,7 +219,10 @@ def rule_masks(
     for i, r in enumerate(policy.rules):
         reach = (ex.prev == index[r.source]) & ~taken[r.source]
         wanted = ex.next == index[r.target]
-        out.append((reach & wanted, reach & ~wanted))
+        neg = reach & ~wanted
+        if late is not None:
+            neg &= ~late(index[r.source], index[r.target])
+        out.append((reach & wanted, neg))
         taken[r.source] = taken[r.source] | (reach & values[i])
     end = {a: (ex.prev == index[a]) & ~taken[a] for a in policy.domain.actions}
     return values, out, end

@@ -207,3 +207,37 @@ def test_policy_that_never_switches() -> None:
     assert loc.transitions == () and loc.transition_recall == 0.0 and loc.transition_precision == 1.0
     assert loc.satisfaction == loc.baseline_stay == 0.9
     assert np.isclose(loc.closed_loop, 0.5)  # stays A all along; the demonstration is B from step 5
+
+
+def test_leniency_forgives_switching_a_few_steps_before_the_demonstrator() -> None:
+    policy = policy_from_text(CHASE)
+    ex = switch_episode(policy, fire_at=3)  # the policy switches two steps before the demonstrated switch
+    strict = localize(policy, ex)
+    (line,) = [t for t in strict.transitions if (t.source, t.target) == ("A", "B")]
+    assert line.false_positives == 1 and line.false_negatives == 1
+    assert strict.lenient_satisfaction == strict.satisfaction  # leniency 0: the plain measure
+    lenient = localize(policy, ex, leniency=3)
+    (line,) = [t for t in lenient.transitions if (t.source, t.target) == ("A", "B")]
+    assert line.false_positives == 0 and line.false_negatives == 1  # the switch at step 5 is still missed
+    assert lenient.satisfaction == strict.satisfaction  # satisfaction is always the paper's
+    assert lenient.lenient_satisfaction == strict.satisfaction + 0.1  # the early switch now agrees
+    too_early = localize(policy, switch_episode(policy, fire_at=1), leniency=3)  # four steps early
+    assert too_early.lenient_satisfaction == too_early.satisfaction
+
+
+def test_a_line_that_fires_wrongly_more_often_than_rightly_is_faulty() -> None:
+    policy = policy_from_text("""domain d; action A, B; input x: num[m];
+from A { to B when x > 1 m; }
+""")
+    # 100 stays, 2 switches; the line catches one switch and fires on 3 stays: score 0.98 but misfiring
+    xs = [2.0] * 3 + [0.0] * 97 + [2.0, 0.0]
+    nxt = ["A"] * 100 + ["B", "B"]
+    ex = build_examples(policy.domain, [{"x": x} for x in xs], ["A"] * 102, nxt,
+                        episode=list(range(102)))
+    (line,) = localize(policy, ex, min_score=0.9).transitions
+    assert line.score > 0.9 and line.false_positives == 3 and line.faulty
+    # fewer misfires than right switches: judged by the score alone
+    ex2 = build_examples(policy.domain, [{"x": x} for x in [2.0] + [0.0] * 99 + [2.0, 2.0]], ["A"] * 102,
+                         nxt, episode=list(range(102)))
+    (line2,) = localize(policy, ex2, min_score=0.9).transitions
+    assert line2.false_positives == 1 and not line2.faulty

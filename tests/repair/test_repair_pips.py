@@ -130,6 +130,9 @@ def test_repair_on_del_2_adds_the_missing_lines(tmp_path: Path) -> None:
         ("new_rule", "STOP", "FOLLOW"),
         ("new_rule", "FOLLOW", "GO_ALONE"),
     }
-    assert res.after.satisfaction > res.after.baseline_stay
+    # The new lines switch up to three steps before the person did (leniency): better than staying put
+    # once that is forgiven, and most demonstrated switches made.
+    assert res.after.lenient_satisfaction > res.after.baseline_stay
+    assert res.after.transition_recall >= 0.7
     assert res.text.startswith(DEL_1_DOMAIN)  # every original line in place; lines only appended
     assert "param go_alone_stop_" in res.text

@@ -86,6 +86,19 @@ def test_record_writes_demonstrations(tmp_path: Path) -> None:
     assert code == 0 and len(jl.read_text(encoding="utf-8").splitlines()) > 100
 
 
+def test_record_corrections_of_a_policy(tmp_path: Path) -> None:
+    out = tmp_path / "fix.mcap"
+    code, text, _ = invoke("record", "--oracle", "door", "--episodes", "1", "--humans", "0", "--correct",
+                           "goalone", "-o", str(out))
+    assert code == 0 and "recorded" in text
+    ex = read_mcap(out, SOCNAV)
+    halt = SOCNAV.actions.index("Halt")
+    assert int(((ex.prev == halt) & (ex.next == halt)).sum()) > 10  # the vetoed drives into the closed door
+    code, _, err = invoke("record", "--oracle", "door", "--correct", str(tmp_path / "missing.asp"), "-o",
+                          str(tmp_path / "y.mcap"))
+    assert code == 2 and "missing.asp" in err and not (tmp_path / "y.mcap").exists()
+
+
 def test_record_refuses_an_unknown_output_kind(tmp_path: Path) -> None:
     code, _, err = invoke("record", "--oracle", "nice", "-o", str(tmp_path / "x.txt"))
     assert code == 2 and ".mcap" in err

@@ -16,8 +16,9 @@ from idipsc.demos.schema import TOPIC, schema_bytes
 from idipsc.domain import SOCNAV
 from idipsc.sim.foxglove import TOPIC as SCENE_TOPIC
 from idipsc.sim.foxglove import scene_channel, scene_schema
-from idipsc.sim.oracles import Oracle
+from idipsc.sim.oracles import Oracle, make_oracle
 from idipsc.sim.record import record, record_episode, scene_messages, write_recording
+from idipsc.sim.runner import go_alone
 from idipsc.sim.scenarios import staged, trial_rng
 from idipsc.sim.world import ROBOT_RADIUS
 
@@ -109,7 +110,7 @@ def test_the_door_demonstrator_waits_for_the_door() -> None:
         assert ep.scenario.door_x is not None
         door_x = ep.scenario.door_x
         closed_near = [s for s in ep.steps if s.frame.door_closed and 0 < door_x - s.frame.robot[0] < 2.5]
-        # It waits there (rolling on a little only when held up short of the door by people) …
+        # It waits there …
         assert closed_near and sum(s.next == "Halt" for s in closed_near) > 0.8 * len(closed_near)
         # … never touches the door, and goes through once it is open.
         assert min(door_x - s.frame.robot[0] for s in ep.steps if s.frame.door_closed) > ROBOT_RADIUS + 0.1
@@ -127,3 +128,26 @@ def test_same_seed_same_bytes_other_seed_other_bytes() -> None:
     a = file_bytes(11)
     assert a == file_bytes(11)
     assert a != file_bytes(12)
+
+
+def test_correcting_a_policy_labels_where_it_goes_wrong_and_vetoes_its_bad_switches() -> None:
+    """GoAlone everywhere, corrected by the door demonstrator: one interrupt to Halt before the door,
+    then every step the policy wants to drive on while the door is closed is a vetoed switch, labelled
+    ⟨Halt, s, Halt⟩ without a rewind (nothing had gone wrong yet); once the door opens the policy drives."""
+    door = make_oracle("door", noisy=False)
+    ep = record_episode(door, staged(door_x=8.0, door_delay=3.0), trial_rng(0, 0), policy=go_alone)
+    assert ep.steps[-1].frame.robot[0] > 8.0  # through the door and on to the goal: the run ended
+    halts = [i for i, s in enumerate(ep.steps) if s.prev == "GoAlone" and s.next == "Halt"]
+    assert len(halts) == 1 and ep.rewinds == 0
+    waiting = [s for s in ep.steps[halts[0] + 1 :] if s.frame.door_closed]
+    assert waiting and all(s.prev == s.next == "Halt" for s in waiting)
+    assert ep.transitions == 1 + len(waiting)  # the interrupt to Halt, then one veto per closed-door step
+    assert min(8.0 - s.frame.robot[0] for s in ep.steps if s.frame.door_closed) > ROBOT_RADIUS + 0.1
+
+
+def test_a_policy_the_demonstrator_agrees_with_is_never_interrupted() -> None:
+    exact = make_oracle("door", noisy=False)
+    ep = record_episode(make_oracle("door", noisy=False), staged(door_x=8.0, door_delay=3.0), trial_rng(0, 0),
+                        policy=exact)
+    assert ep.transitions == 0 and ep.rewinds == 0
+    assert any(s.prev != s.next for s in ep.steps)  # the policy's own switches, kept as the examples

@@ -31,8 +31,9 @@ def test_door_demonstrator_succeeds_where_nice_and_greedy_fail() -> None:
     nice = summarize([t.result for t in run_trials("nice", kind="door", seed=0, trials=20, jobs=2)])
     greedy = summarize([t.result for t in run_trials("greedy", kind="door", seed=0, trials=20, jobs=2)])
     # The door demonstrator never drives into the door; what it still loses is Nice's slowness in a crowd.
-    assert door.success_rate >= 0.7 and all(t.result.door_collisions == 0 for t in door_trials)
-    assert nice.success_rate <= 0.1 and greedy.success_rate <= 0.1
+    assert door.success_rate >= 0.8 and all(t.result.door_collisions == 0 for t in door_trials)
+    # without a door rule only a door that happens to open just as the robot arrives lets it through
+    assert nice.success_rate <= 0.2 and greedy.success_rate <= 0.2
 
 
 def test_demonstration_sets_have_the_paper_s_proportions() -> None:

@@ -7,12 +7,12 @@ from dataclasses import replace
 import numpy as np
 from synthgen import random_socnav
 
+from idipsc.analysis.lenient import late_stays
 from idipsc.analysis.vector import decide
 from idipsc.demos.examples import Examples
 from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import build_features
-from idipsc.synth.lenient import late_stays
 
 G, H, F = 0, 1, 2  # GoAlone, Halt, Follow
 

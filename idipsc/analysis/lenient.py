@@ -14,10 +14,11 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from idipsc.analysis.localize import EpisodeOrder, episode_order
+from idipsc.analysis.episodes import EpisodeOrder, episode_order
 from idipsc.demos.examples import Examples
 
 BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
 
 # Steps before a switch whose "stay" labels are forgiven (0.3 s at 10 Hz: about a demonstrator's delay).
 DEFAULT_LENIENCY = 3
@@ -47,4 +48,32 @@ def late_stays(examples: Examples, source: int, target: int, k: int = DEFAULT_LE
     return out
 
 
-__all__ = ["DEFAULT_LENIENCY", "late_stays"]
+class LateStays:
+    """`late_stays` of one set of examples for every switch pair, computed on first use."""
+
+    def __init__(self, examples: Examples, k: int) -> None:
+        self.examples, self.k = examples, k
+        self._order: EpisodeOrder | None = None
+        self._masks: dict[tuple[int, int], BoolArray] = {}
+
+    def __call__(self, source: int, target: int) -> BoolArray:
+        key = (source, target)
+        if key not in self._masks:
+            if self.k > 0 and self._order is None:
+                self._order = episode_order(self.examples)
+            self._masks[key] = late_stays(self.examples, source, target, self.k, self._order)
+        return self._masks[key]
+
+    def forgiven(self, decision: IntArray) -> BoolArray:
+        """Where a policy's decision is a switch the demonstrator made only a few steps later."""
+        ex = self.examples
+        out = np.zeros(len(ex), dtype=np.bool_)
+        if self.k <= 0:
+            return out
+        early = decision != ex.prev
+        for a, b in sorted(set(zip(ex.prev[early].tolist(), decision[early].tolist(), strict=True))):
+            out |= (ex.prev == a) & (decision == b) & self(a, b)
+        return out
+
+
+__all__ = ["DEFAULT_LENIENCY", "LateStays", "late_stays"]

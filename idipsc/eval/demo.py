@@ -24,6 +24,7 @@ from idipsc.pipeline import load_policy
 ProgressFactory = Callable[[str], Callable[[int, int], None] | None]
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 DOOR_EPISODES = 4
+DOOR_ROUNDS = 2  # the paper's iterate step: deploy the repaired policy, record corrections, repair again
 DOOR_TRIALS = 24
 # The strict flags of the issue: the emitted C must be plain C99 without a single warning.
 GCC_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
@@ -71,16 +72,18 @@ def run(
     t0 = time.monotonic()
     out.mkdir(parents=True, exist_ok=True)
     note(f"recording {DOOR_EPISODES} door demonstrations …")
-    demos = learn.record(
-        learn.DemoSpec("door", DOOR_EPISODES, seed * 1000 + 7, "door"), progress=progress("demonstrations")
-    )
-    demo_path = out / "door_demos.mcap"
-    write_mcap(demo_path, demos)
+    spec = learn.DemoSpec("door", DOOR_EPISODES, seed * 1000 + 7, "door")
+    demos = learn.record(spec, progress=progress("demonstrations"))
     before_text = starting_policy()
     write_atomic(out / "nice.asp", before_text)
     note(f"repairing nice.asp with {len(demos)} examples …")
-    after_text = learn.repair_text(before_text, demos, timeout=120.0, jobs=jobs, path=str(out / "nice.asp"))
+    first_text = learn.repair_text(before_text, demos, timeout=120.0, jobs=jobs, path=str(out / "nice.asp"))
+    after_text, every = learn.iterate(first_text, demos, spec, DOOR_ROUNDS, path=str(out / "nice.asp"),
+                                      timeout=120.0, jobs=jobs, progress=progress, note=note)
     write_atomic(out / "nice_door.asp", after_text)
+    demos = every  # the first demonstrations and the corrections: written, and scored, together
+    demo_path = out / "door_demos.mcap"
+    write_mcap(demo_path, demos)
     sat = (learn.satisfaction(before_text, demos), learn.satisfaction(after_text, demos))
     note(f"evaluating both on {DOOR_TRIALS} door trials …")
     entries = [Entry("nice.asp", str(out / "nice.asp")), Entry("repaired", str(out / "nice_door.asp"))]

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from idipsc.demos.examples import Examples, concat
+from idipsc.demos.examples import Examples
 from idipsc.eval import learn, plots
 from idipsc.eval.report import Check, code_block, dump_json, write_markdown
 from idipsc.eval.social import SOCIAL
@@ -162,23 +162,14 @@ class Context:
         return text
 
     def _iterate(self, name: str, text: str, demos_name: str, demos: Examples) -> str:
-        """The paper's iterate step for the door policies: deploy the repaired policy in new door episodes
-        with the demonstrator correcting it as it drives, and repair again with every example so far.
-
-        The first demonstrations show the door from the demonstrator's own driving and never meet the
-        policy's own mistakes (say, following someone into the closed door); corrections do."""
+        """Door policies go through the paper's iterate step (`learn.iterate`): deployed in new door
+        episodes, corrected by their demonstrator, repaired again."""
         oracle, kind, offset = DEMO_SETS[demos_name]
-        gathered = [demos]
-        for r in range(1, self.sizes.door_rounds + 1):
-            # their own trial series: seed·1000 + 100·round + the set's offset
-            spec = learn.DemoSpec(oracle, self.sizes.door_episodes, self.seed * 1000 + 100 * r + offset, kind)
-            self.note(f"{name}: recording {spec.episodes} episodes of corrections (round {r}) …")
-            gathered.append(learn.record(spec, progress=self.progress(f"corrections {name} {r}"), correct=text,
-                                         path=f"{name}.asp"))
-            every = concat(gathered)
-            self.note(f"{name}: repairing again with {len(every)} examples …")
-            text = learn.repair_text(text, every, timeout=self.sizes.learn_timeout, jobs=self.jobs,
-                                     path=f"{name}.asp")
+        spec = learn.DemoSpec(oracle, self.sizes.door_episodes, self.seed * 1000 + offset, kind)
+        text, _ = learn.iterate(text, demos, spec, self.sizes.door_rounds, path=f"{name}.asp",
+                                timeout=self.sizes.learn_timeout, jobs=self.jobs,
+                                progress=lambda label: self.progress(f"{name} {label}"),
+                                note=lambda msg: self.note(f"{name}: {msg}"))
         return text
 
     # -- trials ----------------------------------------------------------------------------------------

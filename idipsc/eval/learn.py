@@ -92,6 +92,36 @@ def repair_text(
     return res.text
 
 
+def iterate(
+    text: str,
+    demos: Examples,
+    spec: DemoSpec,
+    rounds: int,
+    *,
+    path: str = "policy.asp",
+    timeout: float | None = None,
+    jobs: int = 1,
+    progress: Callable[[str], Progress | None] = lambda label: None,
+    note: Callable[[str], None] = lambda text: None,
+) -> tuple[str, Examples]:
+    """The paper's iterate step, `rounds` times: deploy the policy in `spec`'s episodes with its oracle
+    correcting it as it drives, then repair again with every example so far. Round r records the
+    episodes of series `spec.seed + 100·r`. Returns the last policy and every example.
+
+    First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
+    mistakes (say, following someone into a closed door); corrections do.
+    """
+    gathered = [demos]
+    for r in range(1, rounds + 1):
+        round_spec = DemoSpec(spec.oracle, spec.episodes, spec.seed + 100 * r, spec.kind, spec.time_limit)
+        note(f"round {r}: {spec.oracle} corrects the policy in {spec.episodes} episodes …")
+        gathered.append(record(round_spec, progress=progress(f"corrections {r}"), correct=text, path=path))
+        every = concat(gathered)
+        note(f"round {r}: repairing again with {len(every)} examples …")
+        text = repair_text(text, every, timeout=timeout, jobs=jobs, path=path)
+    return text, concat(gathered)
+
+
 def scores(text: str, examples: Examples, path: str = "policy.asp") -> Localization:
     """Fault localization of a policy text on demonstrations: satisfaction and DEMOS.md's other scores."""
     comp = compile_file(path, text=text)

@@ -31,6 +31,13 @@ from idipsc.unitexpr import unit_from_text
 BoolArray = npt.NDArray[np.bool_]
 ChangeKind = Literal["params", "extend", "new_rule"]
 
+# Minimal syntactic change: an extension or a new line must make more demonstrations agree (lenient
+# satisfaction, in examples) for each comparison it adds: a tenth of the demonstrated switches, at least
+# one example and at most ten. Label noise (slips, late reactions) comes with the switches, and an atom
+# that gains less than that mostly memorizes it; a chain of such atoms grows a predicate nobody can read.
+MIN_GAIN_SWITCH_SHARE = 0.1
+MIN_GAIN_PER_ATOM = 10.0
+
 
 @dataclass(frozen=True)
 class Options:
@@ -220,11 +227,15 @@ class _Run:
     def taken_names(self, base: _State) -> frozenset[str]:
         return frozenset(base.comp.resolved.symbols) | frozenset(p.name for p in base.policy.params)
 
-    def _better(self, new: _State, rule_key: tuple[str, str, int] | None) -> bool:
-        """Whether a state lifts the rule's score without losing satisfaction (new or kept demos)."""
+    def _better(self, new: _State, rule_key: tuple[str, str, int] | None, atoms: int = 0) -> bool:
+        """Whether a state lifts the rule's score without losing satisfaction (new or kept demos), and,
+        for a change that adds `atoms` comparisons, agrees with MIN_GAIN_PER_ATOM more examples per atom."""
         old = self.state
         # lenient: a line that now switches a step or two before the demonstrator did is no loss
-        if new.loc.lenient_satisfaction < old.loc.lenient_satisfaction - 1e-12:
+        gained = (new.loc.lenient_satisfaction - old.loc.lenient_satisfaction) * len(self.demos)
+        switches = int((self.demos.prev != self.demos.next).sum())
+        per_atom = max(1.0, min(MIN_GAIN_PER_ATOM, MIN_GAIN_SWITCH_SHARE * switches))
+        if gained < per_atom * atoms - 1e-9 or gained < -1e-9:
             return False
         if old.keep_sat is not None and new.keep_sat is not None and new.keep_sat < old.keep_sat - 1e-12:
             return False
@@ -240,6 +251,7 @@ class _Run:
         edits: Sequence[edit.Edit],
         policy: ir.Policy,
         rule_key: tuple[str, str, int] | None,
+        atoms: int = 0,
     ) -> _State | None:
         """The candidate state of `policy` (the IR the edits will compile to) if it is better.
 
@@ -251,7 +263,7 @@ class _Run:
         if digest in self.seen:
             return None  # a state seen before: accepting it again would cycle
         new = self._scored(base.text, base.comp, policy, all_edits)
-        return new if self._better(new, rule_key) else None
+        return new if self._better(new, rule_key, atoms) else None
 
     @staticmethod
     def score_of(state: _State, key: tuple[str, str, int]) -> float | None:
@@ -384,7 +396,8 @@ class _Run:
         edits = [edit.replace_predicate(rule, ext.text, self.path)]
         if lines:
             edits.append(edit.new_params(base.comp, base.text, lines))
-        new = self._try(base, edits, with_predicate(base.policy, group, ext.pred, ext.params), key)
+        new = self._try(base, edits, with_predicate(base.policy, group, ext.pred, ext.params), key,
+                        atoms=max(1, len(ext.params)))
         if new is None:
             return None
         status = "timeout" if ext.timed_out else "ok"
@@ -420,7 +433,8 @@ class _Run:
             edits = [edit.new_rule(st.comp, st.text, st.policy, m.source, m.target, h.text, order=1)]
             if lines:
                 edits.append(edit.new_params(st.comp, st.text, lines))
-            new = self._try(st, edits, with_rule(st.policy, m.source, m.target, h.pred, h.params), None)
+            new = self._try(st, edits, with_rule(st.policy, m.source, m.target, h.pred, h.params), None,
+                            atoms=max(1, len(h.params)))
             if new is None:
                 continue
             k = sum(1 for r in st.policy.rules if r.source == m.source and r.target == m.target)

@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 import click
 
 from idipsc import ir
+from idipsc.analysis.lenient import DEFAULT_LENIENCY
 from idipsc.analysis.localize import Localization, TransitionScore, localize
 from idipsc.cli.base import EXIT_NO_SOLUTION, EXIT_OK, Reporter
 from idipsc.cli.demo_options import demo_options, load_kwargs
@@ -35,6 +36,9 @@ def _score_options(f: F) -> F:
                      help="a switch counts as caught when the policy makes it within ±K steps")(f)
     f = click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=0.9, show_default=True,
                      help="a transition predicate scoring below this is reported faulty")(f)
+    f = click.option("--leniency", type=click.IntRange(0), default=DEFAULT_LENIENCY, show_default=True,
+                     metavar="K", help="stays within K steps before a demonstrated switch are not false "
+                     "positives of its line (as repair judges lines)")(f)
     return f
 
 
@@ -84,9 +88,11 @@ def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
     if not loc.transitions:
         out.append("  (the policy has no `to` lines)")
     faulty = len(loc.faulty)
-    out.append(f"faulty: {faulty} of {len(loc.transitions)} predicates score below {loc.min_score:g}"
-               + (" (marked *)" if faulty else ""))
-    out.append(f"satisfaction {loc.satisfaction:.4f} (always stay {loc.baseline_stay:.4f})")
+    out.append(f"faulty: {faulty} of {len(loc.transitions)} predicates score below {loc.min_score:g} "
+               "or fire wrongly more often than rightly" + (" (marked *)" if faulty else ""))
+    lenient = (f", {loc.lenient_satisfaction:.4f} forgiving switches up to {loc.leniency} steps early"
+               if loc.leniency else "")
+    out.append(f"satisfaction {loc.satisfaction:.4f} (always stay {loc.baseline_stay:.4f}){lenient}")
     out.append(f"transitions within ±{loc.tolerance} steps: recall {loc.transition_recall:.3f} "
                f"({_share(loc.caught_switches, loc.demonstrated_switches)} demonstrated switches made), "
                f"precision {loc.transition_precision:.3f} "
@@ -116,7 +122,8 @@ def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path
     examples = _load(demo_paths, policy, options, notes)
     Reporter(fmt).emit(notes)
     loc = localize(policy, examples, min_score=float(options.get("min_score", 0.9)),
-                   tolerance=int(options.get("tolerance", 3)))
+                   tolerance=int(options.get("tolerance", 3)),
+                   leniency=int(options.get("leniency", DEFAULT_LENIENCY)))
     if fmt == "json":
         body = {"policy": compilation.path, "demos": [str(p) for p in demo_paths], **loc.to_json()}
         click.echo(json.dumps(body))

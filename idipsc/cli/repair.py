@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from idipsc.analysis.lenient import DEFAULT_LENIENCY
 from idipsc.cli.base import EXIT_NO_SOLUTION, Reporter, guarded, main
 from idipsc.cli.demo_options import DemoOptions, demo_options, read_demos
 from idipsc.demos.examples import Examples
@@ -132,6 +133,14 @@ def _report(res: RepairResult, demos: Examples, explain: bool) -> None:
     show_default=True,
     help="steps of slack when matching switches (transition recall/precision)",
 )
+@click.option(
+    "--leniency",
+    type=click.IntRange(min=0),
+    default=DEFAULT_LENIENCY,
+    show_default=True,
+    help="steps before a demonstrated switch whose 'stay' labels do not count against its line "
+    "(the demonstrator's reaction delay)",
+)
 @demo_options
 @guarded
 def repair_cmd(
@@ -151,6 +160,7 @@ def repair_cmd(
     max_atoms: int,
     features: str | None,
     tolerance: int,
+    leniency: int,
     demo_opts: DemoOptions,
 ) -> None:
     """Repair POLICY so that it agrees with DEMOS: parameters first, then predicate extensions."""
@@ -173,6 +183,7 @@ def repair_cmd(
         feature_depth=feature_depth,
         max_atoms=max_atoms,
         tolerance=tolerance,
+        leniency=leniency,
         features=spec,
     )
     res = repair(policy, text, examples, kept, opts)

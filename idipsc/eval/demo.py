@@ -23,7 +23,7 @@ from idipsc.pipeline import load_policy
 
 ProgressFactory = Callable[[str], Callable[[int, int], None] | None]
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-DOOR_EPISODES = 4
+DOOR_EPISODES = 8
 DOOR_ROUNDS = 2  # the paper's iterate step: deploy the repaired policy, record corrections, repair again
 DOOR_TRIALS = 24
 # The strict flags of the issue: the emitted C must be plain C99 without a single warning.

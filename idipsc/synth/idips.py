@@ -31,10 +31,11 @@ from idipsc.unitexpr import unit_from_text
 BoolArray = npt.NDArray[np.bool_]
 ChangeKind = Literal["params", "extend", "new_rule"]
 
-# Minimal syntactic change: an extension or a new line must make more demonstrations agree (lenient
-# satisfaction, in examples) for each comparison it adds: a tenth of the demonstrated switches, at least
-# one example and at most ten. Label noise (slips, late reactions) comes with the switches, and an atom
-# that gains less than that mostly memorizes it; a chain of such atoms grows a predicate nobody can read.
+# Minimal syntactic change: an extension or a new line a1 → a2 must make more demonstrations agree
+# (lenient satisfaction, in examples) for each comparison it adds: a tenth of the demonstrated switches
+# a1 → a2, at least one example and at most ten. Label noise (slips, late reactions) comes with the
+# switches, and an atom that gains less than that mostly memorizes it; a chain of such atoms grows a
+# predicate nobody can read.
 MIN_GAIN_SWITCH_SHARE = 0.1
 MIN_GAIN_PER_ATOM = 10.0
 
@@ -227,15 +228,14 @@ class _Run:
     def taken_names(self, base: _State) -> frozenset[str]:
         return frozenset(base.comp.resolved.symbols) | frozenset(p.name for p in base.policy.params)
 
-    def _better(self, new: _State, rule_key: tuple[str, str, int] | None, atoms: int = 0) -> bool:
+    def _better(self, new: _State, rule_key: tuple[str, str, int] | None, atoms: int = 0,
+                pair: tuple[str, str] | None = None) -> bool:
         """Whether a state lifts the rule's score without losing satisfaction (new or kept demos), and,
-        for a change that adds `atoms` comparisons, agrees with MIN_GAIN_PER_ATOM more examples per atom."""
+        for a change that adds `atoms` comparisons to a line of `pair`, gains enough per atom."""
         old = self.state
         # lenient: a line that now switches a step or two before the demonstrator did is no loss
         gained = (new.loc.lenient_satisfaction - old.loc.lenient_satisfaction) * len(self.demos)
-        switches = int((self.demos.prev != self.demos.next).sum())
-        per_atom = max(1.0, min(MIN_GAIN_PER_ATOM, MIN_GAIN_SWITCH_SHARE * switches))
-        if gained < per_atom * atoms - 1e-9 or gained < -1e-9:
+        if gained < self.gain_per_atom(pair) * atoms - 1e-9 or gained < -1e-9:
             return False
         if old.keep_sat is not None and new.keep_sat is not None and new.keep_sat < old.keep_sat - 1e-12:
             return False
@@ -245,6 +245,15 @@ class _Run:
                 return False
         return True
 
+    def gain_per_atom(self, pair: tuple[str, str] | None) -> float:
+        """MIN_GAIN_SWITCH_SHARE of the demonstrated switches of `pair`, between 1 and MIN_GAIN_PER_ATOM."""
+        if pair is None:
+            return 1.0
+        actions = self.demos.domain.actions
+        a, b = actions.index(pair[0]), actions.index(pair[1])
+        switches = int(((self.demos.prev == a) & (self.demos.next == b)).sum())
+        return max(1.0, min(MIN_GAIN_PER_ATOM, MIN_GAIN_SWITCH_SHARE * switches))
+
     def _try(
         self,
         base: _State,
@@ -252,6 +261,7 @@ class _Run:
         policy: ir.Policy,
         rule_key: tuple[str, str, int] | None,
         atoms: int = 0,
+        pair: tuple[str, str] | None = None,
     ) -> _State | None:
         """The candidate state of `policy` (the IR the edits will compile to) if it is better.
 
@@ -263,7 +273,7 @@ class _Run:
         if digest in self.seen:
             return None  # a state seen before: accepting it again would cycle
         new = self._scored(base.text, base.comp, policy, all_edits)
-        return new if self._better(new, rule_key, atoms) else None
+        return new if self._better(new, rule_key, atoms, pair) else None
 
     @staticmethod
     def score_of(state: _State, key: tuple[str, str, int]) -> float | None:
@@ -397,7 +407,7 @@ class _Run:
         if lines:
             edits.append(edit.new_params(base.comp, base.text, lines))
         new = self._try(base, edits, with_predicate(base.policy, group, ext.pred, ext.params), key,
-                        atoms=max(1, len(ext.params)))
+                        atoms=max(1, len(ext.params)), pair=(rule.source, rule.target))
         if new is None:
             return None
         status = "timeout" if ext.timed_out else "ok"
@@ -434,7 +444,7 @@ class _Run:
             if lines:
                 edits.append(edit.new_params(st.comp, st.text, lines))
             new = self._try(st, edits, with_rule(st.policy, m.source, m.target, h.pred, h.params), None,
-                            atoms=max(1, len(h.params)))
+                            atoms=max(1, len(h.params)), pair=(m.source, m.target))
             if new is None:
                 continue
             k = sum(1 for r in st.policy.rules if r.source == m.source and r.target == m.target)

@@ -76,8 +76,8 @@ def test_metrics_shape_and_directions(report: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="issue 7 target not yet met by synthesis: from few noisy demonstrations "
-                   "LDIPS may keep no line out of GoAlone, and Nice-I then drives like GoAlone")
+@pytest.mark.xfail(strict=False, reason="three demonstration episodes per oracle and 12 trials are too few for "
+                   "the learned policies to separate reliably; the full run meets these directions (README)")
 def test_metrics_greedy_faster_and_nice_gentler(report: Path) -> None:
     data = _json(report, "metrics")
     time, blame = _means(data, "time_to_goal"), _means(data, "blame")
@@ -97,8 +97,8 @@ def test_adapt_shape_and_directions(report: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="issue 7 target not yet met by repair: on the quick data IDIPS often "
-                   "keeps SRTR's parameters and adds no predicate, so -I and -S behave alike")
+@pytest.mark.xfail(strict=False, reason="issue 7 target not met: IDIPS' extensions fit the few adaptation "
+                   "demonstrations better than SRTR's threshold moves, yet move the metrics less far")
 def test_adapt_idips_shifts_at_least_as_far_as_srtr(report: Path) -> None:
     shifts = _json(report, "adapt")["shifts"]
     assert shifts["ToGreedy-I"]["mean"] >= shifts["ToGreedy-S"]["mean"]

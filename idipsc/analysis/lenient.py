@@ -12,13 +12,9 @@ DEMOS.md's transition recall already matches switches within ±k steps.
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 
 from idipsc.analysis.episodes import EpisodeOrder, episode_order
-from idipsc.demos.examples import Examples
-
-BoolArray = npt.NDArray[np.bool_]
-IntArray = npt.NDArray[np.int64]
+from idipsc.demos.examples import BoolArray, Examples, IntArray
 
 # Steps before a switch whose "stay" labels are forgiven (0.3 s at 10 Hz: about a demonstrator's delay).
 DEFAULT_LENIENCY = 3

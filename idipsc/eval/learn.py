@@ -111,7 +111,7 @@ def iterate(
     First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
     mistakes (say, following someone into a closed door); corrections do.
     """
-    gathered = [demos]
+    gathered, every = [demos], demos
     for r in range(1, rounds + 1):
         round_spec = DemoSpec(spec.oracle, spec.episodes, spec.seed + 100 * r, spec.kind, spec.time_limit)
         note(f"round {r}: {spec.oracle} corrects the policy in {spec.episodes} episodes …")
@@ -119,7 +119,7 @@ def iterate(
         every = concat(gathered)
         note(f"round {r}: repairing again with {len(every)} examples …")
         text = repair_text(text, every, timeout=timeout, jobs=jobs, path=path)
-    return text, concat(gathered)
+    return text, every
 
 
 def scores(text: str, examples: Examples, path: str = "policy.asp") -> Localization:

@@ -13,7 +13,7 @@ from idipsc.demos.examples import Examples
 from idipsc.domain import SOCNAV, Domain
 from idipsc.sim import controllers
 from idipsc.sim.oracles import Oracle, make_oracle
-from idipsc.sim.runner import Policy, PolicyError, Step
+from idipsc.sim.runner import Policy, Step, checked_action
 from idipsc.sim.scenarios import TIME_LIMIT, Kind, Scenario, trial_rng, trial_scenario
 from idipsc.sim.state import Observation, observe
 from idipsc.sim.world import DT_PHYSICS, Snapshot, World
@@ -79,9 +79,7 @@ def record_episode(
         history.append((world.snapshot(), obs, mem.copy()))
         seen = history[max(i - oracle.delay_steps, last_switch)][1]
         wanted = oracle(action, seen.state)
-        proposed = action if policy is None else policy(action, obs.state)
-        if proposed not in SOCNAV.actions:
-            raise PolicyError(f"the policy answered {proposed!r}, which is not one of {', '.join(SOCNAV.actions)}")
+        proposed = action if policy is None else checked_action(policy(action, obs.state))
         if wanted != proposed:
             n = 0
             # A late demonstrator rewinds to where it should have switched; vetoing the policy's switch

@@ -88,6 +88,13 @@ def load_policy(spec: str) -> Policy:
     )
 
 
+def checked_action(answer: str) -> str:
+    """A policy's answer, if it is one of the domain's actions (else PolicyError)."""
+    if answer not in _ACTIONS:
+        raise PolicyError(f"the policy answered {answer!r}, which is not one of {', '.join(SOCNAV.actions)}")
+    return answer
+
+
 def run_trial(
     policy: Policy,
     scenario: Scenario,
@@ -112,9 +119,7 @@ def run_trial(
     limit = round(scenario.time_limit / DT_PHYSICS)
     while world.ticks < limit:
         obs = observe(world)
-        nxt = policy(action, obs.state)
-        if nxt not in _ACTIONS:
-            raise PolicyError(f"the policy answered {nxt!r}, which is not one of {', '.join(SOCNAV.actions)}")
+        nxt = checked_action(policy(action, obs.state))
         if record:
             steps.append(Step(round(world.t, 6), action, nxt, obs.state, world.frame(nxt)))
         if nxt != action:

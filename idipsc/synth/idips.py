@@ -135,8 +135,9 @@ def _key(policy: ir.Policy, i: int) -> tuple[str, str, int]:
     return r.source, r.target, nth
 
 
-def _satisfaction(policy: ir.Policy, ex: Examples, params: dict[str, float], late: LateStays) -> float:
-    """Lenient satisfaction (switching a few steps before the demonstrator did counts as agreeing)."""
+def _satisfaction(policy: ir.Policy, late: LateStays, params: dict[str, float]) -> float:
+    """Lenient satisfaction on `late.examples` (switching a few steps early counts as agreeing)."""
+    ex = late.examples
     total = float(ex.weight.sum())
     decision = vector.decide(policy, ex, params)
     ok = (decision == ex.next) | late.forgiven(decision)
@@ -163,7 +164,7 @@ class _Run:
         self.train = concat([demos, keep]) if keep is not None and len(keep) else demos
         self.late_demos = LateStays(demos, opts.leniency)
         self.late_train = self.late_demos if self.train is demos else LateStays(self.train, opts.leniency)
-        self.late_keep = LateStays(keep if keep is not None else demos, opts.leniency)
+        self.late_keep = None if keep is None else LateStays(keep, opts.leniency)
         self.deadline = None if opts.timeout is None else time.monotonic() + opts.timeout
         self.features: FeatureSet | None = None
         self.changes: list[Change] = []
@@ -197,7 +198,7 @@ class _Run:
         params = policy.default_params()
         loc = localize(policy, self.demos, params, min_score=self.opts.min_score, tolerance=self.opts.tolerance,
                        leniency=self.opts.leniency)
-        keep = None if self.keep is None else _satisfaction(policy, self.keep, params, self.late_keep)
+        keep = None if self.late_keep is None else _satisfaction(policy, self.late_keep, params)
         return _State(text, comp, policy, params, loc, keep, edits)
 
     def remaining(self) -> float | None:

@@ -13,8 +13,7 @@ import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
-from idipsc.analysis.episodes import episode_order
-from idipsc.analysis.lenient import DEFAULT_LENIENCY, late_stays
+from idipsc.analysis.lenient import DEFAULT_LENIENCY, LateStays
 from idipsc.demos.examples import Examples
 from idipsc.domain import Domain
 from idipsc.pipeline import Compilation
@@ -117,11 +116,10 @@ def synthesize_policy(examples: Examples, features: FeatureSet, opts: Options) -
     reports: list[RuleReport] = []
     timed_out = False
     w = examples.weight
-    order = episode_order(examples)
+    late = LateStays(examples, opts.leniency)
 
     def negatives(reach: BoolArray, a: int, b: int) -> BoolArray:
-        late = late_stays(examples, a, b, opts.leniency, order)
-        out: BoolArray = reach & (examples.next != b) & ~late
+        out: BoolArray = reach & (examples.next != b) & ~late(a, b)
         return out
 
     def learn(reach: BoolArray, a: int, b: int, max_atoms: int) -> SynthResult:

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import click
@@ -185,9 +186,14 @@ def test_fmt_never_writes_what_does_not_round_trip(tmp_path: Path, monkeypatch: 
     """The safety net: if the printer ever dropped a comment, fmt stops (exit 70) and leaves the file."""
     path = _copy(tmp_path, "messy.asp", MESSY)
     monkeypatch.setattr(fmt_module, "format_text", lambda text, file: TIDY.replace("// close", ""))
+    crash_dir = tmp_path / "crash"
+    crash_dir.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(crash_dir))  # the crash report, kept out of the real /tmp
     result = run("fmt", str(path))
     assert result.exit_code == 70
     assert path.read_text() == MESSY
+    (report,) = crash_dir.glob("idipsc-crash-*.txt")
+    assert str(report) in result.output and "FormatterBug" in report.read_text()
 
 
 def test_merge_demo_options() -> None:

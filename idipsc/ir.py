@@ -213,3 +213,13 @@ def const_bool(e: Expr) -> bool | None:
                 return False if False in (va, vb) else (True if va is vb is True else None)
             return True if True in (va, vb) else (False if va is vb is False else None)
     return None
+
+
+def atom_count(e: Expr) -> int:
+    """The atoms of a predicate: the comparisons and other boolean leaves `&&`, `||` and `!` combine."""
+    match e:
+        case Logic(left=a, right=b):
+            return atom_count(a) + atom_count(b)
+        case Not(operand=inner):
+            return atom_count(inner)
+    return 1

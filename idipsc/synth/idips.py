@@ -32,11 +32,14 @@ BoolArray = npt.NDArray[np.bool_]
 ChangeKind = Literal["params", "extend", "new_rule"]
 
 # Minimal syntactic change: an extension or a new line a1 → a2 must make more demonstrations agree
-# (lenient satisfaction, in examples) for each comparison it adds: a tenth of the demonstrated switches
-# a1 → a2, at least one example and at most ten. Label noise (slips, late reactions) comes with the
-# switches, and an atom that gains less than that mostly memorizes it; a chain of such atoms grows a
-# predicate nobody can read.
-MIN_GAIN_SWITCH_SHARE = 0.1
+# (lenient satisfaction, in examples) for each atom it adds, both against the committed policy and against
+# SRTR alone (`_Run._earned`): a twentieth of the demonstrated switches a1 → a2, at least one example and
+# at most ten. Label noise (slips, late reactions) comes with the switches, and an atom that gains less than
+# that mostly memorizes it; a chain of such atoms grows a predicate nobody can read. An atom is any leaf the
+# edit adds, a bool input too (`&& !human_present[0]` switches P off as surely as a threshold would). A
+# tenth was too dear for the door: Halt → GoAlone's `door_open` extension gains 26 examples for 4 atoms of
+# 69 switches.
+MIN_GAIN_SWITCH_SHARE = 0.05
 MIN_GAIN_PER_ATOM = 10.0
 
 
@@ -126,6 +129,7 @@ class _Cand:
     status: str
     sketches: tuple[tuple[str, str], ...] = ()
     hole_params: tuple[str, ...] = ()
+    atoms: int = 0  # atoms the edit adds to the line (0 for new parameter values)
 
 
 def _key(policy: ir.Policy, i: int) -> tuple[str, str, int]:
@@ -407,12 +411,14 @@ class _Run:
         edits = [edit.replace_predicate(rule, ext.text, self.path)]
         if lines:
             edits.append(edit.new_params(base.comp, base.text, lines))
+        atoms = max(1, ir.atom_count(ext.pred) - ir.atom_count(rule.pred))
         new = self._try(base, edits, with_predicate(base.policy, group, ext.pred, ext.params), key,
-                        atoms=max(1, len(ext.params)), pair=(rule.source, rule.target))
+                        atoms=atoms, pair=(rule.source, rule.target))
         if new is None:
             return None
         status = "timeout" if ext.timed_out else "ok"
-        return _Cand(new, "extend", key, f"{ext.fault}: {ext.shape}", status, ((ext.text, ext.sketch),), tuple(lines))
+        return _Cand(new, "extend", key, f"{ext.fault}: {ext.shape}", status, ((ext.text, ext.sketch),), tuple(lines),
+                     atoms)
 
     def add_missing(self) -> bool:
         st = self.state
@@ -445,7 +451,7 @@ class _Run:
             if lines:
                 edits.append(edit.new_params(st.comp, st.text, lines))
             new = self._try(st, edits, with_rule(st.policy, m.source, m.target, h.pred, h.params), None,
-                            atoms=max(1, len(h.params)), pair=(m.source, m.target))
+                            atoms=ir.atom_count(h.pred), pair=(m.source, m.target))
             if new is None:
                 continue
             k = sum(1 for r in st.policy.rules if r.source == m.source and r.target == m.target)
@@ -470,8 +476,9 @@ class _Run:
                 break
 
     def fix(self, i: int) -> bool:
-        """SRTR on line i; if that leaves it below --min-score, the better of extending P as it was and
-        extending it after SRTR (ties go to the single, smaller change; a perfect plain extension wins)."""
+        """SRTR on line i; if that leaves it below --min-score, the best of SRTR alone, extending P as it
+        was, and extending it after SRTR, by the line's score among the chains that earn their atoms
+        (`_earned`); ties go to the single, smaller change; a perfect plain extension wins."""
         st = self.state
         key = _key(st.policy, i)
         tuned = self.optimize(st, i)
@@ -492,7 +499,30 @@ class _Run:
         def rank(c: list[_Cand]) -> tuple[float, float, int]:
             return self.score_of(c[-1].state, key) or 0.0, c[-1].state.loc.satisfaction, -len(c)
 
-        return any(self.commit(c) for c in sorted(chains, key=rank, reverse=True))
+        earned = self._earned(chains, (key[0], key[1]))
+        return any(self.commit(c) for c in sorted(earned, key=rank, reverse=True))
+
+    def _earned(self, chains: list[list[_Cand]], pair: tuple[str, str]) -> list[list[_Cand]]:
+        """The chains that earn their extra comparisons against SRTR alone (the first chain, when there is
+        one): more agreement (lenient, in examples) for every atom they add, as `_better` asks of them
+        against the committed policy.
+
+        Beating the committed policy is not enough: when SRTR alone gets a line nearly as right, an
+        extension that fits a few more examples mostly fits this demonstration set's accidents. On ten
+        short greedy demonstrations, Follow → Halt with its threshold moved from 2 m to 0.9 m scores 0.99;
+        `(P && !human_present[0]) || human_pos[0].x > 1.7 m`, which drops P and halts far behind every
+        walker a nice robot follows, scores 1.0: one example more for two atoms.
+        """
+        if not chains or chains[0][-1].kind != "params":
+            return chains
+        tuned = chains[0][-1].state.loc.lenient_satisfaction
+        per_atom, n = self.gain_per_atom(pair), len(self.demos)
+
+        def earns(c: list[_Cand]) -> bool:
+            gained = (c[-1].state.loc.lenient_satisfaction - tuned) * n
+            return gained >= per_atom * sum(x.atoms for x in c) - 1e-9
+
+        return [chains[0], *(c for c in chains[1:] if earns(c))]
 
     def step(self) -> bool:
         """One accepted change (then the caller re-localizes), or False when nothing more helps."""

@@ -102,10 +102,11 @@ def test_the_both_case_keeps_the_original_predicate() -> None:
     p = "norm(door_pos) < door_stop && norm(door_pos) > 1.0 m"
     broken = _door().replace("!door_open && norm(door_pos) < door_stop", p)
     res = _run(broken, min_score=0.99)
-    assert [c.detail for c in res.changes] == ["both: (P && ??) || ??"]
+    *tuned, extended = res.changes  # SRTR may retune door_stop first; the extension is on top of it
+    assert all(c.kind == "params" for c in tuned) and extended.detail == "both: (P && ??) || ??"
     line = next(x for x in res.text.splitlines() if "to Halt" in x)
     assert line.startswith(f"    to Halt   when ({p} && ") and ") || " in line
-    assert res.changes[0].after > res.changes[0].before
+    assert extended.after > res.changes[0].before
     _checks(res)
 
 
@@ -163,3 +164,21 @@ def test_a_tiny_budget_returns_the_best_so_far_and_says_so() -> None:
     res = _run(broken, timeout=1e-6)
     assert res.timed_out and not res.reached and res.text == broken
     assert any("out of time" in n for n in res.notes)
+
+
+def test_an_extension_must_earn_its_atoms_against_srtr_alone() -> None:
+    """A wrong threshold on noisy labels: SRTR alone gets the line nearly right, and an extension that fits
+    a few more of the flipped labels does not buy enough agreement per atom to be preferred to it."""
+    demos = _demos()
+    halt, go = ACTIONS.index("Halt"), ACTIONS.index("GoAlone")
+    stays = np.flatnonzero((demos.prev == go) & (demos.next == go))
+    flipped = demos.next.copy()
+    flipped[np.random.default_rng(5).choice(stays, size=12, replace=False)] = halt  # slips of the demonstrator
+    noisy = Examples(demos.domain, demos.inputs, demos.prev, flipped, demos.episode, demos.t, demos.weight,
+                     demos.source)
+    broken = _door().replace("param door_stop: m = 1.5 m;", "param door_stop: m = 3.0 m;")
+    res = repair(str(DOOR), broken, noisy, None, Options(min_score=0.999))
+    assert [(c.kind, c.source, c.target) for c in res.changes] == [("params", "GoAlone", "Halt")]
+    gone, added = _changed_lines(broken, res.text)
+    assert gone == ["param door_stop: m = 3.0 m;"] and len(added) == 1
+    _checks(res)

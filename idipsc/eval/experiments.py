@@ -326,6 +326,10 @@ def _values(ev: Evaluation, name: str, key: str) -> list[float]:
     return [float(v) for v in vals if v is not None]
 
 
+def _pooled_sd(start: Sequence[float], target: Sequence[float]) -> float:
+    return math.sqrt((statistics.pvariance(start) + statistics.pvariance(target)) / 2)
+
+
 def shift(start: Sequence[float], target: Sequence[float], adapted: Sequence[float]) -> float:
     """How far a metric's mean moved from the start policy's toward the target policy's, in units of the
     pooled per-trial standard deviation of the two (an effect size; positive: toward the target).
@@ -336,10 +340,22 @@ def shift(start: Sequence[float], target: Sequence[float], adapted: Sequence[flo
     if not start or not target or not adapted:
         return 0.0
     ms, mt, ma = (statistics.fmean(v) for v in (start, target, adapted))
-    sd = math.sqrt((statistics.pvariance(start) + statistics.pvariance(target)) / 2)
+    sd = _pooled_sd(start, target)
     if sd == 0.0 or mt == ms:
         return 0.0
     return math.copysign(1.0, mt - ms) * (ma - ms) / sd
+
+
+def closer(start: Sequence[float], target: Sequence[float], adapted: Sequence[float]) -> float:
+    """How much nearer the target policy's mean the adapted policy's is than the start policy's was, in
+    pooled standard deviations: |start − target| − |adapted − target|. Like `shift` short of the target;
+    past it, going further counts against (a ToGreedy policy faster and pushier than Greedy-I itself
+    has not taken on Greedy's preferences, it has overshot them)."""
+    if not start or not target or not adapted:
+        return 0.0
+    ms, mt, ma = (statistics.fmean(v) for v in (start, target, adapted))
+    sd = _pooled_sd(start, target)
+    return 0.0 if sd == 0.0 else (abs(ms - mt) - abs(ma - mt)) / sd
 
 
 def adapt(ctx: Context) -> dict[str, Any]:
@@ -348,18 +364,22 @@ def adapt(ctx: Context) -> dict[str, Any]:
     ev = ctx.evaluate(names, "hallway", "adapt")
     keys = ("force", "blame", "time_to_goal")
     shifts: dict[str, dict[str, float]] = {}
+    nearer: dict[str, dict[str, float]] = {}
     for to, start, target in (("ToGreedy", "Nice-I", "Greedy-I"), ("ToNice", "Greedy-I", "Nice-I")):
         for how in ("S", "I"):
             name = f"{to}-{how}"
-            per = {k: shift(_values(ev, start, k), _values(ev, target, k), _values(ev, name, k)) for k in keys}
+            runs = {k: (_values(ev, start, k), _values(ev, target, k), _values(ev, name, k)) for k in keys}
+            per = {k: shift(*v) for k, v in runs.items()}
             shifts[name] = {**per, "mean": sum(per.values()) / len(per)}
-    rows = [["policy", "force shift", "blame shift", "time shift", "mean shift"]]
-    rows += [[n, *(f"{v[k]:.2f}" for k in (*keys, "mean"))] for n, v in shifts.items()]
+            near = {k: closer(*v) for k, v in runs.items()}
+            nearer[name] = {**near, "mean": sum(near.values()) / len(near)}
+    rows = [["policy", "force shift", "blame shift", "time shift", "mean shift", "mean nearer the target"]]
+    rows += [[n, *(f"{v[k]:.2f}" for k in (*keys, "mean")), f"{nearer[n]['mean']:.2f}"] for n, v in shifts.items()]
     checks = [
         Check(
-            f"{to}-I shifts further than {to}-S (mean over force, blame, time)",
-            f"{shifts[to + '-I']['mean']:.2f} vs {shifts[to + '-S']['mean']:.2f}",
-            shifts[to + "-I"]["mean"] > shifts[to + "-S"]["mean"],
+            f"{to}-I ends nearer the target's force, blame and time than {to}-S (mean)",
+            f"{nearer[to + '-I']['mean']:.2f} vs {nearer[to + '-S']['mean']:.2f}",
+            nearer[to + "-I"]["mean"] > nearer[to + "-S"]["mean"],
         )
         for to in ("ToGreedy", "ToNice")
     ]
@@ -369,7 +389,9 @@ def adapt(ctx: Context) -> dict[str, Any]:
         markdown(table(ev))
         + "\nShift toward the target behaviour: how far each mean moved from the start policy's toward the "
         "target policy's, in pooled standard deviations of the per-trial values (0 = unchanged, "
-        "negative = away from the target):\n\n" + markdown(rows)
+        "negative = away from the target). \"Nearer the target\": how much closer to the target's mean each "
+        "ends than the start policy was, in the same units, so that overshooting the target counts against; "
+        "the targets compare this one:\n\n" + markdown(rows)
     )
     write_markdown(
         ctx.out / "adapt.md",
@@ -382,7 +404,7 @@ def adapt(ctx: Context) -> dict[str, Any]:
         checks,
         _policy_blocks(ctx, names),
     )
-    data = {**ev.to_json(), "shifts": shifts, "checks": [c.to_dict() for c in checks]}
+    data = {**ev.to_json(), "shifts": shifts, "nearer": nearer, "checks": [c.to_dict() for c in checks]}
     dump_json(ctx.out / "adapt.json", data)
     return data
 

@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from idipsc.cli import main
+from idipsc.eval import experiments
 from idipsc.eval.experiments import EXPERIMENTS, QUICK
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -93,16 +94,17 @@ def test_adapt_shape_and_directions(report: Path) -> None:
     shifts = data["shifts"]
     assert set(shifts) == {"ToGreedy-S", "ToGreedy-I", "ToNice-S", "ToNice-I"}
     assert all(set(v) == {"force", "blame", "time_to_goal", "mean"} for v in shifts.values())
+    assert set(data["nearer"]) == set(shifts)
     assert [c["claim"].split()[0] for c in data["checks"]] == ["ToGreedy-I", "ToNice-I"]
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="issue 7 target not met: IDIPS' extensions fit the few adaptation "
-                   "demonstrations better than SRTR's threshold moves, yet move the metrics less far")
-def test_adapt_idips_shifts_at_least_as_far_as_srtr(report: Path) -> None:
-    shifts = _json(report, "adapt")["shifts"]
-    assert shifts["ToGreedy-I"]["mean"] >= shifts["ToGreedy-S"]["mean"]
-    assert shifts["ToNice-I"]["mean"] >= shifts["ToNice-S"]["mean"]
+@pytest.mark.xfail(strict=False, reason="issue 7 target met for ToGreedy only in the full run: ToNice-S, "
+                   "following everyone at walking pace, ends nearer Nice-I's time and blame than ToNice-I")
+def test_adapt_idips_ends_nearer_the_target_than_srtr(report: Path) -> None:
+    nearer = _json(report, "adapt")["nearer"]
+    assert nearer["ToGreedy-I"]["mean"] >= nearer["ToGreedy-S"]["mean"]
+    assert nearer["ToNice-I"]["mean"] >= nearer["ToNice-S"]["mean"]
 
 
 @pytest.mark.slow
@@ -147,3 +149,12 @@ def test_eval_rejects_an_unknown_policy() -> None:
 def test_experiment_rejects_an_unknown_name(tmp_path: Path) -> None:
     res = CliRunner().invoke(main, ["experiment", "nope", "--out", str(tmp_path)])
     assert res.exit_code == 2
+
+
+def test_closer_counts_overshooting_the_target_against() -> None:
+    start, target = [10.0, 12.0], [6.0, 8.0]  # means 11 and 7, pooled sd 1
+    assert experiments.closer(start, target, [8.0, 10.0]) == pytest.approx(2.0)  # 9: two nearer
+    assert experiments.closer(start, target, [6.0, 8.0]) == pytest.approx(4.0)  # on the target
+    assert experiments.closer(start, target, [4.0, 6.0]) == pytest.approx(2.0)  # 5: as far past it as 9 is short
+    assert experiments.shift(start, target, [4.0, 6.0]) == pytest.approx(6.0)  # the signed shift rewards it
+    assert experiments.closer(start, target, [12.0, 14.0]) == pytest.approx(-2.0)  # away from the target

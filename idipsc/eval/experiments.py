@@ -358,6 +358,14 @@ def closer(start: Sequence[float], target: Sequence[float], adapted: Sequence[fl
     return 0.0 if sd == 0.0 else (abs(ms - mt) - abs(ma - mt)) / sd
 
 
+def _per_metric_rows(values: dict[str, dict[str, float]]) -> list[list[str]]:
+    """A table of one adapt measure: a row per policy, a column per metric and their mean."""
+    keys = ("force", "blame", "time_to_goal", "mean")
+    return [["policy", "force", "blame", "time to goal", "mean"]] + [
+        [name, *(f"{v[k]:.2f}" for k in keys)] for name, v in values.items()
+    ]
+
+
 def adapt(ctx: Context) -> dict[str, Any]:
     """Fig. metrics2: Nice-I → Greedy and Greedy-I → Nice, by parameters only (-S) and by IDIPS (-I)."""
     names = ["Nice-I", "Greedy-I", "ToGreedy-S", "ToGreedy-I", "ToNice-S", "ToNice-I"]
@@ -373,8 +381,6 @@ def adapt(ctx: Context) -> dict[str, Any]:
             shifts[name] = {**per, "mean": sum(per.values()) / len(per)}
             near = {k: closer(*v) for k, v in runs.items()}
             nearer[name] = {**near, "mean": sum(near.values()) / len(near)}
-    rows = [["policy", "force shift", "blame shift", "time shift", "mean shift", "mean nearer the target"]]
-    rows += [[n, *(f"{v[k]:.2f}" for k in (*keys, "mean")), f"{nearer[n]['mean']:.2f}"] for n, v in shifts.items()]
     checks = [
         Check(
             f"{to}-I ends nearer the target's force, blame and time than {to}-S (mean)",
@@ -387,11 +393,13 @@ def adapt(ctx: Context) -> dict[str, Any]:
     pngs += plots.metric_figures(ev.select(["Nice-I", "Greedy-I", "ToNice-S", "ToNice-I"]), ctx.out, "adapt_nice")
     body = (
         markdown(table(ev))
-        + "\nShift toward the target behaviour: how far each mean moved from the start policy's toward the "
-        "target policy's, in pooled standard deviations of the per-trial values (0 = unchanged, "
-        "negative = away from the target). \"Nearer the target\": how much closer to the target's mean each "
-        "ends than the start policy was, in the same units, so that overshooting the target counts against; "
-        "the targets compare this one:\n\n" + markdown(rows)
+        + "\nNearer the target (what the targets compare): how much closer to the target policy's mean each "
+        "adapted policy ends than the start policy was, in pooled standard deviations of the per-trial "
+        "values (0 = as far from it as the start policy; overshooting the target counts against):\n\n"
+        + markdown(_per_metric_rows(nearer))
+        + "\nShift toward the target: how far each mean moved from the start policy's toward the target "
+        "policy's, in the same units (negative = away from the target; overshooting counts for):\n\n"
+        + markdown(_per_metric_rows(shifts))
     )
     write_markdown(
         ctx.out / "adapt.md",

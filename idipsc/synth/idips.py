@@ -33,7 +33,7 @@ ChangeKind = Literal["params", "extend", "new_rule"]
 
 # Minimal syntactic change: an extension or a new line a1 → a2 must make more demonstrations agree
 # (lenient satisfaction, in examples) for each atom it adds, both against the committed policy and against
-# SRTR alone (`_Run._earned`): a twentieth of the demonstrated switches a1 → a2, at least one example and
+# SRTR alone (`_Run._earns`): a twentieth of the demonstrated switches a1 → a2, at least one example and
 # at most ten. Label noise (slips, late reactions) comes with the switches, and an atom that gains less than
 # that mostly memorizes it; a chain of such atoms grows a predicate nobody can read. An atom is any leaf the
 # edit adds, a bool input too (`&& !human_present[0]` switches P off as surely as a threshold would). A
@@ -477,8 +477,8 @@ class _Run:
 
     def fix(self, i: int) -> bool:
         """SRTR on line i; if that leaves it below --min-score, the best of SRTR alone, extending P as it
-        was, and extending it after SRTR, by the line's score among the chains that earn their atoms
-        (`_earned`); ties go to the single, smaller change; a perfect plain extension wins."""
+        was, and extending it after SRTR, by the line's score among the extensions that earn their atoms
+        (`_earns`); ties go to the single, smaller change; a perfect plain extension wins."""
         st = self.state
         key = _key(st.policy, i)
         tuned = self.optimize(st, i)
@@ -486,26 +486,27 @@ class _Run:
             return self.commit([tuned])
         if self.opts.params_only or self.out_of_time():
             return False
-        chains: list[list[_Cand]] = [[tuned]] if tuned is not None else []
+        extended: list[list[_Cand]] = []
         plain = self.extend_rule(st, i)
         if plain is not None:
-            chains.append([plain])
+            extended.append([plain])
         perfect = plain is not None and self.score_of(plain.state, key) == 1.0
         if tuned is not None and not perfect and not self.out_of_time():  # nothing to gain past a perfect P'
             on_top = self.extend_rule(tuned.state, i)
             if on_top is not None:
-                chains.append([tuned, on_top])
+                extended.append([tuned, on_top])
+        pair = (key[0], key[1])
+        chains = [[tuned]] if tuned is not None else []
+        chains += [c for c in extended if tuned is None or self._earns(c, tuned, pair)]
 
         def rank(c: list[_Cand]) -> tuple[float, float, int]:
             return self.score_of(c[-1].state, key) or 0.0, c[-1].state.loc.satisfaction, -len(c)
 
-        earned = self._earned(chains, (key[0], key[1]))
-        return any(self.commit(c) for c in sorted(earned, key=rank, reverse=True))
+        return any(self.commit(c) for c in sorted(chains, key=rank, reverse=True))
 
-    def _earned(self, chains: list[list[_Cand]], pair: tuple[str, str]) -> list[list[_Cand]]:
-        """The chains that earn their extra comparisons against SRTR alone (the first chain, when there is
-        one): more agreement (lenient, in examples) for every atom they add, as `_better` asks of them
-        against the committed policy.
+    def _earns(self, chain: list[_Cand], tuned: _Cand, pair: tuple[str, str]) -> bool:
+        """Whether an extension chain makes more demonstrations agree than SRTR alone (`tuned`) by what
+        each of its atoms must earn (`gain_per_atom`), as `_better` asks of it against the committed policy.
 
         Beating the committed policy is not enough: when SRTR alone gets a line nearly as right, an
         extension that fits a few more examples mostly fits this demonstration set's accidents. On ten
@@ -513,16 +514,9 @@ class _Run:
         `(P && !human_present[0]) || human_pos[0].x > 1.7 m`, which drops P and halts far behind every
         walker a nice robot follows, scores 1.0: one example more for two atoms.
         """
-        if not chains or chains[0][-1].kind != "params":
-            return chains
-        tuned = chains[0][-1].state.loc.lenient_satisfaction
-        per_atom, n = self.gain_per_atom(pair), len(self.demos)
-
-        def earns(c: list[_Cand]) -> bool:
-            gained = (c[-1].state.loc.lenient_satisfaction - tuned) * n
-            return gained >= per_atom * sum(x.atoms for x in c) - 1e-9
-
-        return [chains[0], *(c for c in chains[1:] if earns(c))]
+        before = tuned.state.loc.lenient_satisfaction
+        gained = (chain[-1].state.loc.lenient_satisfaction - before) * len(self.demos)
+        return gained >= self.gain_per_atom(pair) * sum(c.atoms for c in chain) - 1e-9
 
     def step(self) -> bool:
         """One accepted change (then the caller re-localizes), or False when nothing more helps."""

@@ -80,7 +80,7 @@ def record_episode(
         seen = history[max(i - oracle.delay_steps, last_switch)][1]
         wanted = oracle(action, seen.state)
         proposed = action if policy is None else checked_action(policy(action, obs.state))
-        if wanted != proposed:
+        if wanted != proposed:  # the demonstrator interrupts; otherwise what runs is what it wants anyway
             n = 0
             # A late demonstrator rewinds to where it should have switched; vetoing the policy's switch
             # ("stay") happens before anything went wrong and needs no rewind.
@@ -92,15 +92,11 @@ def record_episode(
                 world.restore(snap)
                 del history[i - n + 1 :]
                 del steps[i - n :]
-            steps.append(Step(round(world.t, 6), action, wanted, obs.state, world.frame(wanted)))
             transitions += 1
-            chosen = wanted
-        else:
-            steps.append(Step(round(world.t, 6), action, proposed, obs.state, world.frame(proposed)))
-            chosen = proposed
-        if chosen != action:
-            mem = controllers.switch(chosen, world, obs)
-            action = chosen
+        steps.append(Step(round(world.t, 6), action, wanted, obs.state, world.frame(wanted)))
+        if wanted != action:
+            mem = controllers.switch(wanted, world, obs)
+            action = wanted
             last_switch = len(history)
         world.step(controllers.command(action, world, obs, mem))
     return Episode(scenario, tuple(steps), rewinds, transitions)

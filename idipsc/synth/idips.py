@@ -236,11 +236,9 @@ class _Run:
     def _better(self, new: _State, rule_key: tuple[str, str, int] | None, atoms: int = 0,
                 pair: tuple[str, str] | None = None) -> bool:
         """Whether a state lifts the rule's score without losing satisfaction (new or kept demos), and,
-        for a change that adds `atoms` comparisons to a line of `pair`, gains enough per atom."""
+        for a change that adds `atoms` atoms to a line of `pair`, gains enough per atom."""
         old = self.state
-        # lenient: a line that now switches a step or two before the demonstrator did is no loss
-        gained = (new.loc.lenient_satisfaction - old.loc.lenient_satisfaction) * len(self.demos)
-        if gained < self.gain_per_atom(pair) * atoms - 1e-9 or gained < -1e-9:
+        if not self._gains_enough(new, old, atoms, pair):
             return False
         if old.keep_sat is not None and new.keep_sat is not None and new.keep_sat < old.keep_sat - 1e-12:
             return False
@@ -249,6 +247,13 @@ class _Run:
             if before is not None and (after is None or after <= before):
                 return False
         return True
+
+    def _gains_enough(self, new: _State, old: _State, atoms: int, pair: tuple[str, str] | None) -> bool:
+        """Whether `new` makes at least `gain_per_atom` more demonstrations agree than `old` for each of the
+        `atoms` atoms it adds (and loses none when it adds no atom). Lenient: a line that now switches a step
+        or two before the demonstrator did is no loss."""
+        gained = (new.loc.lenient_satisfaction - old.loc.lenient_satisfaction) * len(self.demos)
+        return gained >= self.gain_per_atom(pair) * atoms - 1e-9
 
     def gain_per_atom(self, pair: tuple[str, str] | None) -> float:
         """MIN_GAIN_SWITCH_SHARE of the demonstrated switches of `pair`, between 1 and MIN_GAIN_PER_ATOM."""
@@ -506,7 +511,7 @@ class _Run:
 
     def _earns(self, chain: list[_Cand], tuned: _Cand, pair: tuple[str, str]) -> bool:
         """Whether an extension chain makes more demonstrations agree than SRTR alone (`tuned`) by what
-        each of its atoms must earn (`gain_per_atom`), as `_better` asks of it against the committed policy.
+        each of its atoms must earn (`_gains_enough`), as `_better` asks of it against the committed policy.
 
         Beating the committed policy is not enough: when SRTR alone gets a line nearly as right, an
         extension that fits a few more examples mostly fits this demonstration set's accidents. On ten
@@ -514,9 +519,7 @@ class _Run:
         `(P && !human_present[0]) || human_pos[0].x > 1.7 m`, which drops P and halts far behind every
         walker a nice robot follows, scores 1.0: one example more for two atoms.
         """
-        before = tuned.state.loc.lenient_satisfaction
-        gained = (chain[-1].state.loc.lenient_satisfaction - before) * len(self.demos)
-        return gained >= self.gain_per_atom(pair) * sum(c.atoms for c in chain) - 1e-9
+        return self._gains_enough(chain[-1].state, tuned.state, sum(c.atoms for c in chain), pair)
 
     def step(self) -> bool:
         """One accepted change (then the caller re-localizes), or False when nothing more helps."""

@@ -43,7 +43,9 @@ def social_command(world: World) -> FloatArray:
     radius[0] = ROBOT_RADIUS
     door = world.door_x if world.door_closed else None
     want = desired(world)[None, :]
-    acc = sf.interaction(pos, vel, want, ROBOT_RADIUS, agent_pos, agent_vel, radius, HALF_WIDTH, door)
+    # Blocked, it sidesteps harder, as blocked humans do (it keeps to no lane, so it has none to move).
+    blocked = sf.blockage(vel, want / max(math.hypot(float(want[0, 0]), float(want[0, 1])), 1e-9), np.array([V_MAX]))
+    acc = sf.interaction(pos, vel, want, ROBOT_RADIUS, agent_pos, agent_vel, radius, HALF_WIDTH, door, blocked)
     acc = acc + (want - vel) / sf.TAU
     cmd: FloatArray = world.robot_vel + acc[0] * DT_CONTROL
     speed = math.hypot(float(cmd[0]), float(cmd[1]))

@@ -8,8 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from idipsc.sim.scenarios import LENGTH
 from idipsc.sim.state import Observation
-from idipsc.sim.world import HALF_WIDTH, HUMAN_RADIUS, ROBOT_RADIUS, V_MAX, World
+from idipsc.sim.world import A_MAX, HALF_WIDTH, HUMAN_RADIUS, ROBOT_RADIUS, V_MAX, World
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -24,6 +25,8 @@ PASS_OFFSET = 1.2
 PASS_CLEAR = 0.8
 # The robot never aims closer to a wall than this (centre): a wall margin of 0.1 m.
 Y_LIMIT = HALF_WIDTH - ROBOT_RADIUS - 0.1
+# … and never drives so fast toward an end wall that it could not stop this far (body) from it.
+END_MARGIN = 0.1
 _SIDE_BY_SIDE = ROBOT_RADIUS + HUMAN_RADIUS + 0.1
 _LOOK_PAST = 4.0  # m past the passed human that must be free on the chosen side
 
@@ -52,14 +55,28 @@ def switch(action: str, world: World, obs: Observation) -> Memory:
 def command(action: str, world: World, obs: Observation, mem: Memory) -> FloatArray:
     """The velocity (m/s, world frame) the robot should drive at under `action` now."""
     if action == "GoAlone":
-        return go_alone(world)
-    if action == "Halt":
+        cmd = go_alone(world)
+    elif action == "Halt":
         return np.zeros(2)
-    if action == "Follow":
-        return follow(world, obs)
-    if action == "Pass":
-        return pass_(world, mem)
-    raise ValueError(f"unknown action {action!r}")
+    elif action == "Follow":
+        cmd = follow(world, obs)
+    elif action == "Pass":
+        cmd = pass_(world, mem)
+    else:
+        raise ValueError(f"unknown action {action!r}")
+    return _before_end_wall(world, cmd)
+
+
+def _before_end_wall(world: World, cmd: FloatArray) -> FloatArray:
+    """`cmd` with its speed along the hallway capped to what the robot can still stop from before an end
+    wall. The goal is 1 m from the wall; a robot that missed the goal circle at full speed (a Pass that
+    ends beside a human standing on the goal) used to drive into the wall and count a collision."""
+    x = float(world.robot_pos[0])
+    room = max(0.0, LENGTH - ROBOT_RADIUS - END_MARGIN - x) if cmd[0] > 0 else max(0.0, x - ROBOT_RADIUS - END_MARGIN)
+    limit = math.sqrt(A_MAX * room)  # braking at half the limit leaves room for a late control step
+    if abs(float(cmd[0])) <= limit:
+        return cmd
+    return np.array([math.copysign(limit, float(cmd[0])), float(cmd[1])])
 
 
 def go_alone(world: World) -> FloatArray:

@@ -26,6 +26,65 @@ SIDESTEP = 0.4
 MAX_SPEED_FACTOR = 1.3
 # How far ahead on its lane a human aims: short enough that lateral offsets are corrected within metres.
 LANE_LOOKAHEAD = 2.0
+# A blocked pedestrian steps aside this much harder (at a standstill; in proportion to its blockage).
+FRUSTRATION = 2.0
+# A blocked pedestrian aims to pass whatever stands in its way within DETOUR_RANGE ahead, this far from
+# its (social) surface, on a side that leaves this much room to the wall.
+DETOUR_RANGE = 3.0
+DETOUR_CLEARANCE = 0.2
+DETOUR_WALL_ROOM = 0.3
+
+# Why blockage matters: a pure social force has standstills. A 1 m/s walker meeting a robot that waits in
+# or beside its lane is pushed back by the robot exactly as hard as its goal pulls it on, and its lane (or
+# a wall) holds it against the sidestep; the robot in turn waits for the walker. In the door trials that
+# froze both for 15–40 s, and it made most of the demonstrators' own timeouts. A person who cannot walk on
+# picks a side of what blocks them and goes round it decidedly; here, in proportion to how far short of its
+# preferred speed a walker makes, its lane moves to the nearer side that has room (`detour`) and its
+# sidestep grows (FRUSTRATION).
+
+
+def blockage(vel: FloatArray, heading: FloatArray, speed: FloatArray) -> FloatArray:
+    """How far short of its preferred speed each walker makes along its way: 0 walking freely, 1 stopped
+    (or pushed back). `heading` holds unit vectors of the way each one wants to go."""
+    along = np.einsum("ij,ij->i", vel, heading)
+    out: FloatArray = np.clip(1.0 - along / np.maximum(speed, 1e-9), 0.0, 1.0)
+    return out
+
+
+def detour(
+    pos: FloatArray,
+    direction: FloatArray,
+    lane: FloatArray,
+    blocked: FloatArray,
+    agent_pos: FloatArray,
+    agent_radius: FloatArray,
+    radius: float,
+    half_width: float,
+) -> FloatArray:
+    """The lane each human aims for: its own, shifted (in proportion to its blockage) to pass beside the
+    nearest agent ahead that stands in its way, on whichever side of it is nearer and has room."""
+    ahead = (agent_pos[None, :, 0] - pos[:, 0:1]) * direction[:, None]
+    reach = radius + agent_radius + DETOUR_CLEARANCE  # centre distances that pass clear of each agent
+    # In the way: ahead, and within reach of the band between the walker and its lane (it would cross it).
+    by_ = agent_pos[None, :, 1]
+    low = np.minimum(pos[:, 1], lane)[:, None] - reach[None, :]
+    high = np.maximum(pos[:, 1], lane)[:, None] + reach[None, :]
+    in_way = (ahead > 0.0) & (ahead < DETOUR_RANGE) & (by_ > low) & (by_ < high)
+    dist = np.where(in_way, ahead, np.inf)
+    j = np.argmin(dist, axis=1)  # the nearest agent in the way (a human is never ahead of itself)
+    has = np.isfinite(dist[np.arange(pos.shape[0]), j])
+    if not np.any(has):
+        return lane
+    by = agent_pos[j, 1]
+    right = by - direction * reach[j]  # a walker's right is −y walking +x, +y walking −x
+    left = by + direction * reach[j]
+    y = pos[:, 1]
+    near_first = np.where(np.abs(right - y) <= np.abs(left - y), right, left)
+    far_first = np.where(np.abs(right - y) <= np.abs(left - y), left, right)
+    limit = half_width - radius - DETOUR_WALL_ROOM
+    pass_y = np.where(np.abs(near_first) <= limit, near_first, np.where(np.abs(far_first) <= limit, far_first, lane))
+    out: FloatArray = np.where(has, lane + blocked * (pass_y - lane), lane)
+    return out
 
 
 def desired_velocity(pos: FloatArray, direction: FloatArray, lane: FloatArray, speed: FloatArray) -> FloatArray:
@@ -48,6 +107,7 @@ def interaction(
     agent_radius: FloatArray,
     half_width: float,
     door_x: float | None,
+    blocked: FloatArray | None = None,
 ) -> FloatArray:
     """The repulsive part of the social force per unit mass on each of n humans (m/s²).
 
@@ -56,7 +116,7 @@ def interaction(
 
     `agent_*` lists every agent a human reacts to: the n humans themselves first (row i is human i, so the
     diagonal is skipped), then any others (the robot). Walls are the lines y = ±half_width and, while it
-    is closed, the door line x = door_x.
+    is closed, the door line x = door_x. `blocked` (see `blockage`) makes a blocked walker sidestep harder.
     """
     n = pos.shape[0]
     accel = np.zeros_like(pos)
@@ -106,6 +166,8 @@ def interaction(
     pass_y = agent_pos[None, :, 1] - ex * ((radius + agent_radius)[None, :] + 0.15)
     side = np.where(np.abs(pass_y) <= half_width - radius - 0.05, 1.0, -1.0)
     sidestep = SIDESTEP * (np.minimum(fnorm, 3.0) * side * front).sum(axis=1)
+    if blocked is not None:
+        sidestep *= 1.0 + FRUSTRATION * blocked
     accel[:, 0] += sidestep * ey[:, 0]
     accel[:, 1] -= sidestep * ex[:, 0]
 

@@ -191,7 +191,13 @@ class World:
     def _update_social(self) -> None:
         agent_pos = np.vstack((self.human_pos, self.robot_pos[None, :]))
         agent_vel = np.vstack((self.human_vel, self.robot_vel[None, :]))
-        self._desired = sf.desired_velocity(self.human_pos, self.direction, self.lane, self.human_speed)
+        heading = np.zeros_like(self.human_pos)
+        heading[:, 0] = self.direction
+        blocked = sf.blockage(self.human_vel, heading, self.human_speed)
+        lane = sf.detour(
+            self.human_pos, self.direction, self.lane, blocked, agent_pos, self._agent_radius, HUMAN_RADIUS, HALF_WIDTH
+        )
+        self._desired = sf.desired_velocity(self.human_pos, self.direction, lane, self.human_speed)
         self._social = sf.interaction(
             self.human_pos,
             self.human_vel,
@@ -202,6 +208,7 @@ class World:
             self._agent_radius,
             HALF_WIDTH,
             self.door_x if self.door_closed else None,
+            blocked,
         )
 
     def _physics_step(self, cmd: FloatArray) -> None:

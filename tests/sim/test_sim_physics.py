@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 
 from idipsc.sim import controllers
 from idipsc.sim.runner import go_alone, run_trial
@@ -119,3 +120,17 @@ def test_humans_walk_around_a_standing_robot() -> None:
         lowest = np.minimum(lowest, world.human_pos[:, 0])
     assert world.collisions[0] == 0
     assert np.all(lowest < 4.0 - 2 * ROBOT_RADIUS)  # every one of them got past the robot
+
+
+@pytest.mark.parametrize("lane", [-0.8, 0.0, 0.5, 0.8, 0.97])
+@pytest.mark.parametrize("y", [-0.6, -0.15, 0.3, 0.6, 1.05])
+def test_a_slow_walker_gets_past_a_robot_waiting_in_or_beside_its_lane(y: float, lane: float) -> None:
+    # The standstills of the door trials: the robot waits at y = 0.35, a 1 m/s walker comes toward it.
+    # With a pure social force the walker froze in front of the robot in 18 of these 25 (at
+    # y = 1.05 with its lane at 0.8, squeezed between robot and wall, for the rest of the trial).
+    world = World(staged((HumanSpec(11.5, y, -1, 1.0, lane),), start=(10.0, 0.35)))
+    mem = controllers.Memory()
+    for _ in range(150):  # 15 s
+        world.step(controllers.command("Halt", world, observe(world), mem))
+    assert world.collisions[0] == 0
+    assert float(world.human_pos[0, 0]) < 10.0 - 2 * ROBOT_RADIUS

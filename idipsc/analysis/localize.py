@@ -135,8 +135,10 @@ def _line_scores(policy: ir.Policy, examples: Examples, values: Mapping[int, Boo
         total = float(w[reach].sum())
         score = 1.0 if total == 0.0 else 1.0 - float(w[fp].sum() + w[fn].sum()) / total
         # Where stays dominate (a switch among thousands of steps), a line can score above min_score
-        # while it fires wrongly far more often than rightly; such a line is faulty too.
-        misfires = float(w[fp].sum()) > float(w[pos & holds].sum())
+        # while it fires wrongly more often than rightly, or misses more of its switches than it makes
+        # (Nice-I halting for 3 of the door demonstrator's 40 halts scored 0.977); such a line is faulty.
+        right = float(w[pos & holds].sum())
+        misfires = float(w[fp].sum()) > right or float(w[fn].sum()) > right
         out.append(TransitionScore(
             source=rule.source, target=rule.target, line=rule.line, rule_index=i,
             positives=int(pos.sum()), negatives=int(neg.sum()),

@@ -55,7 +55,9 @@ QUICK = Sizes(
     door_trials=8,
     adapt_episodes=3,
     adapt_time_limit=10.0,
-    door_episodes=3,
+    # With three door episodes the seed-1 and seed-3 repairs found no door condition (NiceDoor-I 12.5%
+    # against Nice-I's 25% on the 8 trials); with five NiceDoor-I gets 25 / 50 / 62.5% at seeds 1 / 2 / 3.
+    door_episodes=5,
     door_rounds=1,
     learn_timeout=90.0,
 )

@@ -29,6 +29,8 @@ from idipsc.analysis.lenient import LateStays
 from idipsc.analysis.vector import decide_from, rule_values, transition_table
 from idipsc.demos.examples import BoolArray, Examples, FloatArray, IntArray
 
+# A line that misses at least this many of its switches, and more than it makes, is faulty whatever its score.
+MIN_MISSES = 3
 
 @dataclass(frozen=True)
 class TransitionScore:
@@ -137,8 +139,10 @@ def _line_scores(policy: ir.Policy, examples: Examples, values: Mapping[int, Boo
         # Where stays dominate (a switch among thousands of steps), a line can score above min_score
         # while it fires wrongly more often than rightly, or misses more of its switches than it makes
         # (Nice-I halting for 3 of the door demonstrator's 40 halts scored 0.977); such a line is faulty.
+        # A miss or two is no such evidence: on pips' 492-example sets every switch is demonstrated once.
         right = float(w[pos & holds].sum())
-        misfires = float(w[fp].sum()) > right or float(w[fn].sum()) > right
+        blind = int(fn.sum()) >= MIN_MISSES and float(w[fn].sum()) > right
+        misfires = float(w[fp].sum()) > right or blind
         out.append(TransitionScore(
             source=rule.source, target=rule.target, line=rule.line, rule_index=i,
             positives=int(pos.sum()), negatives=int(neg.sum()),

@@ -89,7 +89,7 @@ def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
         out.append("  (the policy has no `to` lines)")
     faulty = len(loc.faulty)
     out.append(f"faulty: {faulty} of {len(loc.transitions)} predicates score below {loc.min_score:g} "
-               "or fire wrongly more often than rightly" + (" (marked *)" if faulty else ""))
+               "or fire wrongly (or miss switches) more often than rightly" + (" (marked *)" if faulty else ""))
     lenient = (f", {loc.lenient_satisfaction:.4f} forgiving switches up to {loc.leniency} steps early"
                if loc.leniency else "")
     out.append(f"satisfaction {loc.satisfaction:.4f} (always stay {loc.baseline_stay:.4f}){lenient}")

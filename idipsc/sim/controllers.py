@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from idipsc.sim.scenarios import LENGTH
 from idipsc.sim.state import Observation
-from idipsc.sim.world import A_MAX, HALF_WIDTH, HUMAN_RADIUS, ROBOT_RADIUS, V_MAX, World
+from idipsc.sim.world import A_MAX, GOAL_TOLERANCE, HALF_WIDTH, HUMAN_RADIUS, ROBOT_RADIUS, V_MAX, World
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -69,8 +69,11 @@ def command(action: str, world: World, obs: Observation, mem: Memory) -> FloatAr
 
 def _before_end_wall(world: World, cmd: FloatArray) -> FloatArray:
     """`cmd` with its speed along the hallway capped to what the robot can still stop from before an end
-    wall. The goal is 1 m from the wall; a robot that missed the goal circle at full speed (a Pass that
-    ends beside a human standing on the goal) used to drive into the wall and count a collision."""
+    wall, unless driving straight on would take it through the goal circle first. The goal is 1 m from
+    the wall; a robot that missed the goal circle at full speed (a Pass that ends beside a human standing
+    on the goal) used to drive into the wall and count a collision."""
+    if abs(float(world.robot_pos[1] - world.goal[1])) < GOAL_TOLERANCE:
+        return cmd
     x = float(world.robot_pos[0])
     room = max(0.0, LENGTH - ROBOT_RADIUS - END_MARGIN - x) if cmd[0] > 0 else max(0.0, x - ROBOT_RADIUS - END_MARGIN)
     limit = math.sqrt(A_MAX * room)  # braking at half the limit leaves room for a late control step

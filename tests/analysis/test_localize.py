@@ -241,3 +241,20 @@ from A { to B when x > 1 m; }
                          nxt, episode=list(range(102)))
     (line2,) = localize(policy, ex2, min_score=0.9).transitions
     assert line2.false_positives == 1 and not line2.faulty
+
+
+def test_a_line_that_misses_more_switches_than_it_makes_is_faulty() -> None:
+    policy = policy_from_text("""domain d; action A, B; input x: num[m];
+from A { to B when x > 1 m; }
+""")
+    # 96 stays, 4 switches; the line makes one switch and misses three: score 0.97, but mostly blind
+    xs = [0.0] * 96 + [2.0, 0.0, 0.0, 0.0]
+    nxt = ["A"] * 96 + ["B"] * 4
+    ex = build_examples(policy.domain, [{"x": x} for x in xs], ["A"] * 100, nxt, episode=list(range(100)))
+    (line,) = localize(policy, ex, min_score=0.9).transitions
+    assert line.score > 0.9 and line.false_negatives == 3 and line.faulty
+    # as many switches made as missed: judged by the score alone
+    xs2 = [0.0] * 96 + [2.0, 2.0, 0.0, 0.0]
+    ex2 = build_examples(policy.domain, [{"x": x} for x in xs2], ["A"] * 100, nxt, episode=list(range(100)))
+    (line2,) = localize(policy, ex2, min_score=0.9).transitions
+    assert line2.false_negatives == 2 and not line2.faulty

@@ -29,8 +29,10 @@ def test_nice_is_slower_and_less_to_blame_than_greedy() -> None:
     nice = summarize([t.result for t in run_trials("nice", seed=2, trials=8, humans=10)])
     greedy = summarize([t.result for t in run_trials("greedy", seed=2, trials=8, humans=10)])
     assert nice.time_to_goal is not None and greedy.time_to_goal is not None
-    assert nice.time_to_goal > greedy.time_to_goal + 2.0
-    assert nice.blame < 0.8 * greedy.blame
+    # Margins as measured once walkers stopped freezing in front of a waiting robot (21.5 s vs 19.8 s,
+    # blame 0.157 vs 0.166): before, Nice's long standstills beside frozen walkers padded both.
+    assert nice.time_to_goal > greedy.time_to_goal + 1.0
+    assert nice.blame < greedy.blame
     assert nice.collisions <= greedy.collisions
 
 

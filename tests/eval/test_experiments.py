@@ -99,8 +99,8 @@ def test_adapt_shape_and_directions(report: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="issue 7 target met for ToGreedy only in the full run: ToNice-S, "
-                   "following everyone at walking pace, ends nearer Nice-I's time and blame than ToNice-I")
+@pytest.mark.xfail(strict=False, reason="three short demonstration episodes and 12 trials are too few for the "
+                   "adapted policies to separate reliably; the full run meets both directions (README)")
 def test_adapt_idips_ends_nearer_the_target_than_srtr(report: Path) -> None:
     nearer = _json(report, "adapt")["nearer"]
     assert nearer["ToGreedy-I"]["mean"] >= nearer["ToGreedy-S"]["mean"]

@@ -32,6 +32,7 @@ from idipsc.demos.examples import BoolArray, Examples, FloatArray, IntArray
 # A line that misses at least this many of its switches, and more than it makes, is faulty whatever its score.
 MIN_MISSES = 3
 
+
 @dataclass(frozen=True)
 class TransitionScore:
     """One `to` line's agreement with the examples that reach it (counts are numbers of examples)."""

@@ -66,21 +66,20 @@ def detour(
     ahead = (agent_pos[None, :, 0] - pos[:, 0:1]) * direction[:, None]
     reach = radius + agent_radius + DETOUR_CLEARANCE  # centre distances that pass clear of each agent
     # In the way: ahead, and within reach of the band between the walker and its lane (it would cross it).
-    by_ = agent_pos[None, :, 1]
+    agent_y = agent_pos[None, :, 1]
     low = np.minimum(pos[:, 1], lane)[:, None] - reach[None, :]
     high = np.maximum(pos[:, 1], lane)[:, None] + reach[None, :]
-    in_way = (ahead > 0.0) & (ahead < DETOUR_RANGE) & (by_ > low) & (by_ < high)
+    in_way = (ahead > 0.0) & (ahead < DETOUR_RANGE) & (agent_y > low) & (agent_y < high)
     dist = np.where(in_way, ahead, np.inf)
-    j = np.argmin(dist, axis=1)  # the nearest agent in the way (a human is never ahead of itself)
-    has = np.isfinite(dist[np.arange(pos.shape[0]), j])
+    has = np.isfinite(dist.min(axis=1))
     if not np.any(has):
         return lane
-    by = agent_pos[j, 1]
-    right = by - direction * reach[j]  # a walker's right is −y walking +x, +y walking −x
-    left = by + direction * reach[j]
-    y = pos[:, 1]
-    near_first = np.where(np.abs(right - y) <= np.abs(left - y), right, left)
-    far_first = np.where(np.abs(right - y) <= np.abs(left - y), left, right)
+    j = np.argmin(dist, axis=1)  # the nearest agent in the way (a human is never ahead of itself)
+    right = agent_pos[j, 1] - direction * reach[j]  # a walker's right is −y walking +x, +y walking −x
+    left = agent_pos[j, 1] + direction * reach[j]
+    right_nearer = np.abs(right - pos[:, 1]) <= np.abs(left - pos[:, 1])
+    near_first = np.where(right_nearer, right, left)
+    far_first = np.where(right_nearer, left, right)
     limit = half_width - radius - DETOUR_WALL_ROOM
     pass_y = np.where(np.abs(near_first) <= limit, near_first, np.where(np.abs(far_first) <= limit, far_first, lane))
     out: FloatArray = np.where(has, lane + blocked * (pass_y - lane), lane)

@@ -182,3 +182,80 @@ def test_an_extension_must_earn_its_atoms_against_srtr_alone() -> None:
     gone, added = _changed_lines(broken, res.text)
     assert gone == ["param door_stop: m = 3.0 m;"] and len(added) == 1
     _checks(res)
+
+
+def _episodes(demos: Examples) -> Examples:
+    """The door demonstrations as ten episodes of consecutive examples."""
+    episode = np.arange(len(demos), dtype=np.int64) // (len(demos) // 10)
+    return Examples(demos.domain, demos.inputs, demos.prev, demos.next, episode, demos.t, demos.weight,
+                    demos.source)
+
+
+def _far_goals(demos: Examples, where: np.ndarray) -> Examples:
+    """The demonstrator also halts wherever `where` puts the goal beyond 20 m (a `|| ??` to learn)."""
+    goal = demos.inputs["goal"].copy()
+    goal[where, 0] = np.random.default_rng(7).uniform(21.0, 25.0, int(where.sum()))
+    go, halt = ACTIONS.index("GoAlone"), ACTIONS.index("Halt")
+    nxt = np.where(where & (demos.prev == go), halt, demos.next)
+    return Examples(demos.domain, {**demos.inputs, "goal": goal}, demos.prev, nxt, demos.episode, demos.t,
+                    demos.weight, demos.source)
+
+
+def _door_halts(demos: Examples) -> tuple[Examples, np.ndarray]:
+    """A third of the states put the robot before a closed door, where the door line halts it."""
+    rng = np.random.default_rng(8)
+    near = rng.random(len(demos)) < 0.3
+    door = demos.inputs["door_pos"].copy()
+    door[near, 0] = rng.uniform(0.2, 1.4, int(near.sum()))
+    inputs = {**demos.inputs, "door_pos": door, "door_open": demos.inputs["door_open"] & ~near}
+    halt = ACTIONS.index("Halt")
+    nxt = np.where(near & (demos.prev == ACTIONS.index("GoAlone")), halt, demos.next)
+    out = Examples(demos.domain, inputs, demos.prev, nxt, demos.episode, demos.t, demos.weight, demos.source)
+    return out, near & (demos.prev == ACTIONS.index("GoAlone"))
+
+
+def _drives_on(demos: Examples, where: np.ndarray) -> Examples:
+    """The demonstrator drives on at the closed door where `where` holds (the door line fires wrongly)."""
+    nxt = np.where(where, ACTIONS.index("GoAlone"), demos.next)
+    return Examples(demos.domain, demos.inputs, demos.prev, nxt, demos.episode, demos.t, demos.weight,
+                    demos.source)
+
+
+def _slips(demos: Examples, halts: np.ndarray) -> Examples:
+    """Door halts the demonstrator skipped, each half of the episodes for its own accidental reason: the
+    goal left of the lane in even episodes, the target left of the robot in odd ones."""
+    even = demos.episode % 2 == 0
+    why = np.where(even, demos.inputs["goal"][:, 1] > 0.5, demos.inputs["target"][:, 1] > 0.3)
+    return _drives_on(demos, halts & why)
+
+
+def test_a_veto_must_hold_on_the_episodes_it_was_not_fitted_to() -> None:
+    """Skipped door halts that one reason explains in every episode (the robot faster than 1.2 m/s) are learned
+    as `P && ??`; those that each half of the episodes explains differently are refused: synthesized on
+    one half, the veto only vetoes the other half's right halts."""
+    demos, halts = _door_halts(_episodes(_demos()))
+    fast = halts & (np.random.default_rng(9).random(len(demos)) < 0.3)
+    vel = demos.inputs["robot_vel"].copy()
+    vel[fast, 0] = np.random.default_rng(10).uniform(1.3, 1.5, int(fast.sum()))
+    speedy = Examples(demos.domain, {**demos.inputs, "robot_vel": vel}, demos.prev, demos.next, demos.episode,
+                      demos.t, demos.weight, demos.source)
+    res = repair(str(DOOR), _door(), _drives_on(speedy, fast), None, Options(min_score=0.999))
+    gone, added = _changed_lines(_door(), res.text)
+    assert [(c.kind, c.source, c.target) for c in res.changes] == [("extend", "GoAlone", "Halt")]
+    assert gone == [DOOR_LINE.rstrip("\n")]
+    assert any(a.startswith(DOOR_LINE.rstrip(";\n") + " && robot_vel.x < ") for a in added), added
+    _checks(res)
+    res = repair(str(DOOR), _door(), _slips(demos, halts), None, Options(min_score=0.999))
+    assert DOOR_LINE in res.text, res.changes
+
+
+def test_of_both_parts_only_the_one_that_holds_out_is_kept() -> None:
+    """Every episode halts for a far goal (a `|| ??` to learn) and skips door halts for accidental reasons
+    (a veto that does not hold out): the line gets the `|| ??` alone."""
+    demos, halts = _door_halts(_episodes(_demos()))
+    spread = np.random.default_rng(7).random(len(demos)) < 0.1
+    quirky = _slips(_far_goals(demos, spread & ~halts), halts)
+    res = repair(str(DOOR), _door(), quirky, None, Options(min_score=0.999))
+    halt_line = next(line for line in res.text.splitlines() if line.startswith("    to Halt   when"))
+    assert halt_line == DOOR_LINE.rstrip(";\n") + " || goal.x > go_alone_halt_goal;", res.changes
+    _checks(res)

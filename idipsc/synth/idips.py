@@ -46,12 +46,11 @@ MIN_GAIN_PER_ATOM = 10.0
 # some walker's feature that separates a few noisy stays (GoAlone → Halt once got `&& dot(human_pos[2],
 # human_vel[2]) < 21 m^2/s`, which kept every door halt of its ten episodes and vetoed the door halt in 5 of
 # 200 new trials); a feature that means something separates the other half's too. Only where the line fires
-# wrongly in at least this many episodes of each half: a failure that only one half shows (the taught policy
-# of docs/TEACH.md leaving Halt at the closed door in one correction episode) cannot be confirmed there,
-# and must only earn its atoms. `|| ??` parts are not checked: re-learnt on half the episodes, even the door
-# disjunct of GoAlone → Halt came out as walker noise on one half, and refusing such disjuncts left Halt
-# without a way out.
-HELD_OUT_EPISODES = 1
+# wrongly in this many episodes of each half: a failure that one correction episode shows (the repaired
+# policy leaving Halt at a closed door) cannot be confirmed, and must only earn its atoms. `|| ??` parts are
+# not checked: re-learnt on half the episodes, even the door disjunct of GoAlone → Halt came out as
+# walker noise on one half, and refusing such disjuncts left Halt without a way out.
+HELD_OUT_EPISODES = 2
 
 
 @dataclass(frozen=True)

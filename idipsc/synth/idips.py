@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal
@@ -25,7 +25,7 @@ from idipsc.synth import edit, render, srtr
 from idipsc.synth.enumerate import FeatureSet, FeatureSpec, build_features
 from idipsc.synth.partial import NotLinear, params_of, partial_eval
 from idipsc.synth.predicates import synthesize_predicate
-from idipsc.synth.repair import Extension, extend, rule_masks, with_predicate, with_rule
+from idipsc.synth.repair import extend, rule_masks, with_predicate, with_rule
 from idipsc.unitexpr import unit_from_text
 
 BoolArray = npt.NDArray[np.bool_]
@@ -41,16 +41,6 @@ ChangeKind = Literal["params", "extend", "new_rule"]
 # 69 switches.
 MIN_GAIN_SWITCH_SHARE = 0.05
 MIN_GAIN_PER_ATOM = 10.0
-# Held-out check of a veto (`_Run._holds_out`): the `&& ??` part of an extension, synthesized afresh on half
-# of the episodes, must gain on the other half, both ways. A hole fitted to every example can always find
-# some walker's feature that separates a few noisy stays (GoAlone → Halt once got `&& dot(human_pos[2],
-# human_vel[2]) < 21 m^2/s`, which kept every door halt of its ten episodes and vetoed the door halt in 5 of
-# 200 new trials); a feature that means something separates the other half's too. Only where the line fires
-# wrongly in this many episodes of each half: a failure that one correction episode shows (the repaired
-# policy leaving Halt at a closed door) cannot be confirmed, and must only earn its atoms. `|| ??` parts are
-# not checked: re-learnt on half the episodes, even the door disjunct of GoAlone → Halt came out as
-# walker noise on one half, and refusing such disjuncts left Halt without a way out.
-HELD_OUT_EPISODES = 2
 
 
 @dataclass(frozen=True)
@@ -191,7 +181,6 @@ class _Run:
         # synthesis, and a repair elsewhere seldom makes an unrepairable line repairable.
         self.failed: set[tuple[str, str, int]] = set()
         self.timed_out = False
-        self.halves = _halves(self.train)
         state = self._state(text)
         if state is None:
             diags = [d for d in compile_file(path, text=text).diagnostics if d.is_error]
@@ -406,65 +395,35 @@ class _Run:
         pos = np.logical_or.reduce([masks[j][0] for j in group])
         neg = np.logical_or.reduce([masks[j][1] for j in group])
         text = base.text[rule.pred_span.start_pos : rule.pred_span.end_pos]
-        pair = (rule.source, rule.target)
-
-        def fit(where: BoolArray, strengthen: bool = True, weaken: bool = True) -> Extension | None:
-            return extend(rule.pred, text, values[i], pos & where, neg & where, self.train.weight, self.train,
-                          self.feature_set(), max_atoms=self.opts.max_atoms,
-                          prefix=f"{_snake(rule.source)}_{_snake(rule.target)}", taken=self.taken_names(base),
-                          deadline=self.deadline, jobs=self.opts.jobs, strengthen=strengthen, weaken=weaken)
-
-        def added(e: Extension) -> int:
-            return max(1, ir.atom_count(e.pred) - ir.atom_count(rule.pred))
-
-        everywhere = np.ones(len(self.train), dtype=np.bool_)
-        ext = fit(everywhere)
-        if ext is not None and self.halves is not None:
-            # A veto must hold out (HELD_OUT_EPISODES); of `(P && ??) || ??` without it, the `|| ??` is kept.
-            sides = ["&&", "||"] if ext.shape == "(P && ??) || ??" else [ext.shape]
-            kept = [side for side in sides
-                    if "&&" not in side or self._holds_out(fit, values[i], pos, neg, pair, added)]
-            if kept != sides:
-                ext = fit(everywhere, strengthen=False) if kept == ["||"] else \
-                    fit(everywhere, weaken=False) if kept == ["&&"] else None
+        ext = extend(
+            rule.pred,
+            text,
+            values[i],
+            pos,
+            neg,
+            self.train.weight,
+            self.train,
+            self.feature_set(),
+            max_atoms=self.opts.max_atoms,
+            prefix=f"{_snake(rule.source)}_{_snake(rule.target)}",
+            taken=self.taken_names(base),
+            deadline=self.deadline,
+            jobs=self.opts.jobs,
+        )
         if ext is None:
             return None
-        atoms = added(ext)
         lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in ext.params]
         edits = [edit.replace_predicate(rule, ext.text, self.path)]
         if lines:
             edits.append(edit.new_params(base.comp, base.text, lines))
+        atoms = max(1, ir.atom_count(ext.pred) - ir.atom_count(rule.pred))
         new = self._try(base, edits, with_predicate(base.policy, group, ext.pred, ext.params), key,
-                        atoms=atoms, pair=pair)
+                        atoms=atoms, pair=(rule.source, rule.target))
         if new is None:
             return None
         status = "timeout" if ext.timed_out else "ok"
         return _Cand(new, "extend", key, f"{ext.fault}: {ext.shape}", status, ((ext.text, ext.sketch),), tuple(lines),
                      atoms)
-
-    def _holds_out(self, fit: Callable[..., Extension | None], holds: BoolArray, pos: BoolArray, neg: BoolArray,
-                   pair: tuple[str, str], added: Callable[[Extension], int]) -> bool:
-        """Whether a veto `P && ??` synthesized afresh (`fit`) on either half of the episodes makes at least
-        half of what its atoms must earn more of the line's examples of the other half agree. Only where
-        each half has HELD_OUT_EPISODES episodes in which the line fires wrongly; otherwise there is
-        nothing to hold it out against."""
-        assert self.halves is not None
-        wrong = neg & holds
-        if min(len(np.unique(self.train.episode[wrong & half])) for half in self.halves) < HELD_OUT_EPISODES:
-            return True
-        w = self.train.weight
-
-        def right(truth: BoolArray, where: BoolArray) -> float:
-            return float(w[where & ((pos & truth) | (neg & ~truth))].sum())
-
-        for train, check in (self.halves, self.halves[::-1]):
-            half = fit(train, weaken=False)
-            if half is None:
-                return False
-            need = self.gain_per_atom(pair) * added(half) / 2
-            if right(half.holds, check) - right(holds, check) < need - 1e-9:
-                return False
-        return True
 
     def add_missing(self) -> bool:
         st = self.state
@@ -574,15 +533,6 @@ class _Run:
                 return True
             self.failed.add(key)
         return not self.opts.params_only and not self.out_of_time() and self.add_missing()
-
-
-def _halves(examples: Examples) -> tuple[BoolArray, BoolArray] | None:
-    """Alternate episodes (by number) as two halves of the demonstrations; None for a single episode."""
-    ids = np.unique(examples.episode)
-    if len(ids) < 2:
-        return None
-    first = np.searchsorted(ids, examples.episode) % 2 == 0
-    return first, ~first
 
 
 def _num(x: float | None) -> float:

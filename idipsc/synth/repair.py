@@ -93,11 +93,8 @@ def extend(
     taken: frozenset[str] = frozenset(),
     deadline: float | None = None,
     jobs: int = 1,
-    strengthen: bool = True,
-    weaken: bool = True,
 ) -> Extension | None:
-    """The best extension of P that raises its score on (positive, negative), or None; `strengthen` /
-    `weaken` off leave out the `P && ??` / `P || ??` part (so "both" comes down to one of them).
+    """The best extension of P that raises its score on (positive, negative), or None.
 
     `holds` is P's value on every example of `examples` (which `features` was built from). P is kept in
     every shape; a constant P (`false`, `true`) is replaced by the hole instead, since `false || H` is H —
@@ -142,21 +139,21 @@ def extend(
         h, hv = hole(np.ones_like(holds))
         return result("??", h.pred, h.text, "??", h.params, hv, h.timed_out)
     p_and = _wrap(pred_text, pred)
-    strong = weak = None
+    strengthen = weaken = None
     q = holds
-    if strengthen and fault in ("false_positives", "both"):
+    if fault in ("false_positives", "both"):
         # Positives where P holds must keep the hole true; negatives where P holds should make it false.
         h, hv = hole(holds)
         if score(holds & hv, positive, negative, weight) > before:
-            strong, q = h, holds & hv
-    if weaken and fault in ("false_negatives", "both"):
+            strengthen, q = h, holds & hv
+    if fault in ("false_negatives", "both"):
         # Negatives where P (so far) is false must keep the hole false; positives there should make it true.
         h, hv = hole(~q)
         if score(q | hv, positive, negative, weight) > score(q, positive, negative, weight):
-            weak, q = h, q | hv
-    timed_out = any(h.timed_out for h in (strong, weak) if h is not None)
-    if strong is not None and weak is not None:  # both: strengthen first, then weaken; P stays inside
-        s1, s2 = strong, weak
+            weaken, q = h, q | hv
+    timed_out = any(h.timed_out for h in (strengthen, weaken) if h is not None)
+    if strengthen is not None and weaken is not None:  # both: strengthen first, then weaken; P stays inside
+        s1, s2 = strengthen, weaken
         return result(
             "(P && ??) || ??",
             ir.Logic("||", ir.Logic("&&", pred, s1.pred), s2.pred),
@@ -166,23 +163,23 @@ def extend(
             q,
             timed_out,
         )
-    if strong is not None:
+    if strengthen is not None:
         return result(
             "P && ??",
-            ir.Logic("&&", pred, strong.pred),
-            f"{p_and} && {_wrap(strong.text, strong.pred)}",
+            ir.Logic("&&", pred, strengthen.pred),
+            f"{p_and} && {_wrap(strengthen.text, strengthen.pred)}",
             f"{p_and} && ??",
-            strong.params,
+            strengthen.params,
             q,
             timed_out,
         )
-    if weak is not None:
+    if weaken is not None:
         return result(
             "P || ??",
-            ir.Logic("||", pred, weak.pred),
-            f"{pred_text} || {weak.text}",
+            ir.Logic("||", pred, weaken.pred),
+            f"{pred_text} || {weaken.text}",
             f"{pred_text} || ??",
-            weak.params,
+            weaken.params,
             q,
             timed_out,
         )

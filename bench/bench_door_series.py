@@ -1,0 +1,94 @@
+"""Door success of repaired policies across demonstration series: how much `idipsc experiment door` depends
+on which door demonstrations repair happens to see.
+
+Run: /work/venv/bin/python bench/bench_door_series.py [--base DIR] [--series 5 15 25] [--trials 200] [--jobs 2]
+
+Series s repairs Nice-I with the door oracle's ten episodes of series s and Greedy-I with greedy-door's of
+series s + 1, each through the experiment's two correction rounds (series + 100, + 200), exactly as the
+experiment does at seed 0 (which uses series 5 and 6). Every repaired policy then runs the experiment's 200
+door trials. The unrepaired policies run them too, as the baseline of the same process. DIR holds Nice-I.asp
+and Greedy-I.asp (a report's policies/); without it they are synthesized as the experiment synthesizes them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+from idipsc.eval import experiments, learn
+from idipsc.eval.trials import Entry, Plan, evaluate
+from idipsc.sim.metrics import TrialResult
+
+# (base policy, demonstrator, series offset from s): the experiment's NiceDoor-I and GreedyDoor-I.
+PIPELINES = (("Nice-I", "door", 0), ("Greedy-I", "greedy-door", 1))
+
+
+def failure_kinds(results: list[TrialResult]) -> str:
+    """Failed trials by their first cause: a person, a wall, the door, or the time limit."""
+    kinds: Counter[str] = Counter()
+    for r in results:
+        if r.success:
+            continue
+        kinds["people" if r.human_collisions else "wall" if r.wall_collisions else
+              "door" if r.door_collisions else "timeout"] += 1
+    return ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) or "none"
+
+
+def base_policies(base: Path | None, jobs: int) -> dict[str, str]:
+    if base is not None:
+        return {name: (base / f"{name}.asp").read_text(encoding="utf-8") for name, _, _ in PIPELINES}
+    ctx = experiments.Context(Path(tempfile.mkdtemp(prefix="idipsc-door-series-")), jobs=jobs)
+    return {name: ctx.policy(name) for name, _, _ in PIPELINES}
+
+
+def repaired(text: str, oracle: str, series: int, jobs: int) -> str:
+    """The experiment's door repair of `text` with `oracle`'s demonstrations of `series`."""
+    sizes = experiments.FULL
+    spec = learn.DemoSpec(oracle, sizes.door_episodes, series, "door")
+    demos = learn.record(spec)
+    first = learn.repair_text(text, demos, timeout=sizes.learn_timeout, jobs=jobs, path="door.asp")
+    out, _ = learn.iterate(first, demos, spec, sizes.door_rounds, path="door.asp", timeout=sizes.learn_timeout,
+                           jobs=jobs)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--base", type=Path, help="a directory with Nice-I.asp and Greedy-I.asp")
+    ap.add_argument("--series", type=int, nargs="+", default=[5, 15, 25])
+    ap.add_argument("--trials", type=int, default=experiments.FULL.door_trials)
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    plan = Plan(kind="door", seed=0, trials=args.trials, stride=1 if args.trials % 40 == 0 else 7)
+    work = Path(tempfile.mkdtemp(prefix="idipsc-door-series-"))
+    bases = base_policies(args.base, args.jobs)
+    entries = []
+    for name, text in bases.items():
+        (work / f"{name}.asp").write_text(text, encoding="utf-8")
+        entries.append(Entry(f"{name} (unrepaired)", str(work / f"{name}.asp")))
+    seconds: list[float] = []
+    for s in args.series:
+        for name, oracle, offset in PIPELINES:
+            t0 = time.monotonic()
+            path = work / f"{name}_s{s + offset}.asp"
+            path.write_text(repaired(bases[name], oracle, s + offset, args.jobs), encoding="utf-8")
+            seconds.append(time.monotonic() - t0)
+            entries.append(Entry(f"{name} + {oracle} series {s + offset}", str(path)))
+    ev = evaluate(entries, plan, jobs=args.jobs)
+    for e in entries:
+        res = ev.results[e.name]
+        print(f"{e.name:34s} door success {100 * ev.summary(e.name)['success'].mean:5.1f}%  "
+              f"failures: {failure_kinds(res)}")
+    for name, oracle, offset in PIPELINES:
+        rates = [100 * ev.summary(f"{name} + {oracle} series {s + offset}")["success"].mean for s in args.series]
+        print(f"{name} repaired by {oracle}: mean {statistics.mean(rates):.1f}%, min {min(rates):.1f}%, "
+              f"max {max(rates):.1f}% over {len(rates)} series")
+    print(f"repair: {statistics.mean(seconds):.0f} s per door policy (wall, jobs {args.jobs}); policies in {work}")
+
+
+if __name__ == "__main__":
+    main()

@@ -20,7 +20,7 @@ from collections import Counter
 from pathlib import Path
 
 from idipsc.eval import experiments, learn
-from idipsc.eval.trials import Entry, Plan, evaluate
+from idipsc.eval.trials import Entry, evaluate
 from idipsc.sim.metrics import TrialResult
 
 # (base policy, demonstrator, series offset from s): the experiment's NiceDoor-I and GreedyDoor-I.
@@ -63,8 +63,8 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=experiments.FULL.door_trials)
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
-    plan = Plan(kind="door", seed=0, trials=args.trials, stride=1 if args.trials % 40 == 0 else 7)
     work = Path(tempfile.mkdtemp(prefix="idipsc-door-series-"))
+    plan = experiments.Context(work, door_trials=args.trials).plan("door")  # the experiment's door trials
     bases = base_policies(args.base, args.jobs)
     entries = []
     for name, text in bases.items():

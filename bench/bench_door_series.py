@@ -50,8 +50,7 @@ def repaired(text: str, oracle: str, series: int, jobs: int) -> str:
     sizes = experiments.FULL
     spec = learn.DemoSpec(oracle, sizes.door_episodes, series, "door")
     demos = learn.record(spec)
-    first = learn.repair_text(text, demos, timeout=sizes.learn_timeout, jobs=jobs, path="door.asp")
-    out, _ = learn.iterate(first, demos, spec, sizes.door_rounds, path="door.asp", timeout=sizes.learn_timeout,
+    out, _ = learn.iterate(text, demos, spec, sizes.door_rounds, path="door.asp", timeout=sizes.learn_timeout,
                            jobs=jobs)
     return out
 

@@ -77,8 +77,7 @@ def run(
     before_text = starting_policy()
     write_atomic(out / "nice.asp", before_text)
     note(f"repairing nice.asp with {len(demos)} examples …")
-    first_text = learn.repair_text(before_text, demos, timeout=120.0, jobs=jobs, path=str(out / "nice.asp"))
-    after_text, every = learn.iterate(first_text, demos, spec, DOOR_ROUNDS, path=str(out / "nice.asp"),
+    after_text, every = learn.iterate(before_text, demos, spec, DOOR_ROUNDS, path=str(out / "nice.asp"),
                                       timeout=120.0, jobs=jobs, progress=progress, note=note)
     write_atomic(out / "nice_door.asp", after_text)
     demos = every  # the first demonstrations and the corrections: written, and scored, together

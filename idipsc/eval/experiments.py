@@ -151,7 +151,9 @@ class Context:
         self.note(
             f"repairing {base} into {name} with {len(demos)} examples{' (parameters only)' if params_only else ''} …"
         )
-        text = learn.repair_text(
+        if demos_name in ("door", "greedy-door"):
+            return self._iterate(name, self.policy(base), demos_name, demos)
+        return learn.repair_text(
             self.policy(base),
             demos,
             params_only=params_only,
@@ -159,13 +161,10 @@ class Context:
             jobs=self.jobs,
             path=f"{name}.asp",
         )
-        if demos_name in ("door", "greedy-door"):
-            text = self._iterate(name, text, demos_name, demos)
-        return text
 
     def _iterate(self, name: str, text: str, demos_name: str, demos: Examples) -> str:
-        """Door policies go through the paper's iterate step (`learn.iterate`): deployed in new door
-        episodes, corrected by their demonstrator, repaired again."""
+        """Door policies are repaired and go through the paper's iterate step (`learn.iterate`): deployed
+        in new door episodes, corrected by their demonstrator, repaired again."""
         oracle, kind, offset = DEMO_SETS[demos_name]
         spec = learn.DemoSpec(oracle, self.sizes.door_episodes, self.seed * 1000 + offset, kind)
         text, _ = learn.iterate(text, demos, spec, self.sizes.door_rounds, path=f"{name}.asp",

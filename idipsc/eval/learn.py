@@ -104,13 +104,15 @@ def iterate(
     progress: Callable[[str], Progress | None] = lambda label: None,
     note: Callable[[str], None] = lambda text: None,
 ) -> tuple[str, Examples]:
-    """The paper's iterate step, `rounds` times: deploy the policy in `spec`'s episodes with its oracle
-    correcting it as it drives, then repair again with every example so far. Round r records the
-    episodes of series `spec.seed + 100·r`. Returns the last policy and every example.
+    """IDIPS repair of `text` with `demos`, then the paper's iterate step `rounds` times: deploy the policy
+    in `spec`'s episodes with its oracle correcting it as it drives, then repair again with every example
+    so far. Round r records the episodes of series `spec.seed + 100·r`. Returns the last policy and every
+    example.
 
     First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
     mistakes (say, following someone into a closed door); corrections do.
     """
+    text = repair_text(text, demos, timeout=timeout, jobs=jobs, path=path)
     gathered, every = [demos], demos
     for r in range(1, rounds + 1):
         round_spec = DemoSpec(spec.oracle, spec.episodes, spec.seed + 100 * r, spec.kind, spec.time_limit)

@@ -2,9 +2,11 @@
 
 The scripted user does what the page lets a person do, looking at the map as a person would (the door's
 place in the hallway, not the robot-frame inputs): while the robot drives towards the closed door it
-presses Halt about 2.5 m before it, presses GoAlone once the door has opened and hands back to the
-policy. Three trials, Repair, then two more rounds of three trials with the repaired policy driving, each
-followed by Repair (the paper's iterate step; TEACH.md step 8).
+presses Halt about 2.5 m before it (or accepts the robot's own halt from 4 m on), presses Halt again
+whenever it drives on before the door has opened (rewinding the step it left Halt), presses GoAlone once
+the door has opened and hands back to the policy. Three trials, Repair, then two more rounds of three
+trials with the repaired policy driving, each followed by Repair (the paper's iterate step; TEACH.md
+step 8).
 """
 
 from __future__ import annotations
@@ -38,6 +40,13 @@ def _teach_trial(s: Session, trial: int) -> None:
             if s.action != "Halt":
                 s.label("Halt")
             stage = "wait"
+            continue
+        if stage == "drive" and closed and 0.3 < ahead < 4.0 and s.action == "Halt":
+            stage = "wait"  # it stopped for the door by itself, a little before the user would have
+        if stage == "wait" and closed and s.action != "Halt":
+            # it drove on before the door opened: take back the step that left Halt, and hold Halt
+            s.rewind(len(s.history) - 1)
+            s.label("Halt")
             continue
         if stage == "wait" and not closed:
             s.label("GoAlone")

@@ -16,8 +16,15 @@ import numpy as np
 from idipsc.analysis.episodes import EpisodeOrder, episode_order
 from idipsc.demos.examples import BoolArray, Examples, IntArray
 
-# Steps before a switch whose "stay" labels are forgiven (0.3 s at 10 Hz: about a demonstrator's delay).
+# Steps before a switch whose "stay" labels synthesis forgives (0.3 s at 10 Hz: about a demonstrator's delay).
 DEFAULT_LENIENCY = 3
+# Repair (and `idipsc check`, which shows the lines repair would work on) forgives 5 steps (0.5 s), the
+# demonstrators' longest reaction delay. A repair learns from a few episodes, where one late demonstrator's
+# stays are enough to veto a right line or to pick a wrong one. On the door experiment's pipeline over
+# demonstration series 5 / 15 / 25 (bench/bench_door_series.py), 5 instead of 3 gave GreedyDoor-I
+# 95.0 / 88.0 / 86.0% instead of 92.5 / 35.5 / 83.0% and NiceDoor-I 85.5 / 98.0 / 93.5% instead of
+# 90.5 / 90.0 / 99.5%. With 5 in synthesis too, NiceDoor-I fell to 76.5% on series 5.
+REPAIR_LENIENCY = 5
 
 
 def late_stays(examples: Examples, source: int, target: int, k: int = DEFAULT_LENIENCY,
@@ -72,4 +79,4 @@ class LateStays:
         return out
 
 
-__all__ = ["DEFAULT_LENIENCY", "LateStays", "late_stays"]
+__all__ = ["DEFAULT_LENIENCY", "REPAIR_LENIENCY", "LateStays", "late_stays"]

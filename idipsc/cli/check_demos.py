@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 import click
 
 from idipsc import ir
-from idipsc.analysis.lenient import DEFAULT_LENIENCY
+from idipsc.analysis.lenient import REPAIR_LENIENCY
 from idipsc.analysis.localize import Localization, TransitionScore, localize
 from idipsc.cli.base import EXIT_NO_SOLUTION, EXIT_OK, Reporter
 from idipsc.cli.demo_options import demo_options, load_kwargs
@@ -36,7 +36,7 @@ def _score_options(f: F) -> F:
                      help="a switch counts as caught when the policy makes it within ±K steps")(f)
     f = click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=0.9, show_default=True,
                      help="a transition predicate scoring below this is reported faulty")(f)
-    f = click.option("--leniency", type=click.IntRange(0), default=DEFAULT_LENIENCY, show_default=True,
+    f = click.option("--leniency", type=click.IntRange(0), default=REPAIR_LENIENCY, show_default=True,
                      metavar="K", help="stays within K steps before a demonstrated switch are not false "
                      "positives of its line (as repair judges lines)")(f)
     return f
@@ -123,7 +123,7 @@ def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path
     Reporter(fmt).emit(notes)
     loc = localize(policy, examples, min_score=float(options.get("min_score", 0.9)),
                    tolerance=int(options.get("tolerance", 3)),
-                   leniency=int(options.get("leniency", DEFAULT_LENIENCY)))
+                   leniency=int(options.get("leniency", REPAIR_LENIENCY)))
     if fmt == "json":
         body = {"policy": compilation.path, "demos": [str(p) for p in demo_paths], **loc.to_json()}
         click.echo(json.dumps(body))

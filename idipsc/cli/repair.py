@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from idipsc.analysis.lenient import DEFAULT_LENIENCY
+from idipsc.analysis.lenient import REPAIR_LENIENCY
 from idipsc.cli.base import EXIT_NO_SOLUTION, Reporter, guarded, main
 from idipsc.cli.demo_options import DemoOptions, demo_options, read_demos
 from idipsc.demos.examples import Examples
@@ -136,7 +136,7 @@ def _report(res: RepairResult, demos: Examples, explain: bool) -> None:
 @click.option(
     "--leniency",
     type=click.IntRange(min=0),
-    default=DEFAULT_LENIENCY,
+    default=REPAIR_LENIENCY,
     show_default=True,
     help="steps before a demonstrated switch whose 'stay' labels do not count against its line "
     "(the demonstrator's reaction delay)",

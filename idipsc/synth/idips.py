@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
-from idipsc.analysis.lenient import DEFAULT_LENIENCY, LateStays
+from idipsc.analysis.lenient import REPAIR_LENIENCY, LateStays
 from idipsc.analysis.localize import Localization, localize
 from idipsc.demos.examples import Examples, concat
 from idipsc.diagnostics import ProgramError, error
@@ -56,7 +56,7 @@ class Options:
     feature_depth: int = 2
     max_atoms: int = 3
     tolerance: int = 3
-    leniency: int = DEFAULT_LENIENCY  # steps before a demonstrated switch whose stays are not held against it
+    leniency: int = REPAIR_LENIENCY  # steps before a demonstrated switch whose stays are not held against it
     features: FeatureSpec | None = None
     seed: int = 0
 

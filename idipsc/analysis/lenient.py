@@ -17,7 +17,7 @@ from idipsc.analysis.episodes import EpisodeOrder, episode_order
 from idipsc.demos.examples import BoolArray, Examples, IntArray
 
 # Steps before a switch whose "stay" labels synthesis forgives (0.3 s at 10 Hz: about a demonstrator's delay).
-DEFAULT_LENIENCY = 3
+SYNTH_LENIENCY = 3
 # Repair (and `idipsc check`, which shows the lines repair would work on) forgives 5 steps (0.5 s), the
 # demonstrators' longest reaction delay. A repair learns from a few episodes, where one late demonstrator's
 # stays are enough to veto a right line or to pick a wrong one. On the door experiment's pipeline over
@@ -27,7 +27,7 @@ DEFAULT_LENIENCY = 3
 REPAIR_LENIENCY = 5
 
 
-def late_stays(examples: Examples, source: int, target: int, k: int = DEFAULT_LENIENCY,
+def late_stays(examples: Examples, source: int, target: int, k: int = SYNTH_LENIENCY,
                order: EpisodeOrder | None = None) -> BoolArray:
     """The examples ⟨source, s, source⟩ within `k` steps before a switch source → target of the same
     episode, with only such stays between them and the switch."""
@@ -79,4 +79,4 @@ class LateStays:
         return out
 
 
-__all__ = ["DEFAULT_LENIENCY", "REPAIR_LENIENCY", "LateStays", "late_stays"]
+__all__ = ["REPAIR_LENIENCY", "SYNTH_LENIENCY", "LateStays", "late_stays"]

@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from idipsc.analysis.lenient import DEFAULT_LENIENCY
+from idipsc.analysis.lenient import SYNTH_LENIENCY
 from idipsc.analysis.localize import Localization, localize
 from idipsc.cli.base import EXIT_INTERNAL, EXIT_NO_SOLUTION, guarded, main, write_atomic
 from idipsc.demos.examples import Examples
@@ -74,7 +74,7 @@ def _report(out: ldips.SynthOutput, loc: Localization | None, seconds: float, n_
               help="processes scoring candidates (the output does not depend on it)")
 @click.option("--window", type=click.IntRange(0), default=None,
               help="keep only examples within K steps of a switch (a speed option, off by default)")
-@click.option("--leniency", type=click.IntRange(0), default=DEFAULT_LENIENCY, show_default=True,
+@click.option("--leniency", type=click.IntRange(0), default=SYNTH_LENIENCY, show_default=True,
               help="steps before a demonstrated switch whose 'stay' labels do not count against its line "
                    "(the demonstrator's reaction delay)")
 @click.option("--salvage", is_flag=True, help="read damaged demonstration files up to the first bad record")

@@ -13,7 +13,7 @@ import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
-from idipsc.analysis.lenient import DEFAULT_LENIENCY, LateStays
+from idipsc.analysis.lenient import SYNTH_LENIENCY, LateStays
 from idipsc.demos.examples import Examples
 from idipsc.domain import Domain
 from idipsc.pipeline import Compilation
@@ -60,7 +60,7 @@ class Options:
     deadline: float | None = None  # time.monotonic() instant for the whole run
     call_timeout: float | None = None  # seconds per predicate search
     jobs: int = 1
-    leniency: int = DEFAULT_LENIENCY  # steps before a switch whose "stay" labels do not count against it
+    leniency: int = SYNTH_LENIENCY  # steps before a switch whose "stay" labels do not count against it
 
     def call_deadline(self) -> float | None:
         ends = [d for d in (self.deadline, None if self.call_timeout is None

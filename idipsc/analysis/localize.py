@@ -31,6 +31,14 @@ from idipsc.demos.examples import BoolArray, Examples, FloatArray, IntArray
 
 # A line that misses at least this many of its switches, and more than it makes, is faulty whatever its score.
 MIN_MISSES = 3
+# A line scoring below this on demonstrations is faulty (the paper's minScore).
+MIN_SCORE = 0.9
+# ... and on corrections of a policy as it drove (`idipsc teach`): the steps it drove agree with it by
+# construction, so only the corrections can lower a line's score, and a few of them among hundreds of such
+# steps must count. The experiments' iterate step keeps MIN_SCORE: with this score in its correction rounds
+# NiceDoor-I went from 85.5% to 95.5% door success on series 5 but GreedyDoor-I from 95.0% to 91.0% on
+# series 6, and neither mean over three series rose (README, bench/bench_door_series.py --round-min-score).
+CORRECTIONS_MIN_SCORE = 0.99
 
 
 @dataclass(frozen=True)
@@ -260,7 +268,7 @@ def closed_loop_actions(policy: ir.Policy, examples: Examples, values: Mapping[i
 
 
 def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] | None = None, *,
-             min_score: float = 0.9, tolerance: int = 3, leniency: int = 0) -> Localization:
+             min_score: float = MIN_SCORE, tolerance: int = 3, leniency: int = 0) -> Localization:
     """Score every `to` line of `policy` on `examples` (which must be of the policy's domain).
 
     With `leniency` k > 0, the stays within k steps before a demonstrated switch a1 → a2 are not false
@@ -300,5 +308,5 @@ def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] 
     )
 
 
-__all__ = ["EpisodeOrder", "Localization", "MissingTransition", "TransitionScore", "closed_loop_actions",
-           "episode_order", "localize"]
+__all__ = ["CORRECTIONS_MIN_SCORE", "MIN_SCORE", "EpisodeOrder", "Localization", "MissingTransition", "TransitionScore",
+           "closed_loop_actions", "episode_order", "localize"]

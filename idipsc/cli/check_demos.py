@@ -16,7 +16,7 @@ import click
 
 from idipsc import ir
 from idipsc.analysis.lenient import REPAIR_LENIENCY
-from idipsc.analysis.localize import Localization, TransitionScore, localize
+from idipsc.analysis.localize import MIN_SCORE, Localization, TransitionScore, localize
 from idipsc.cli.base import EXIT_NO_SOLUTION, EXIT_OK, Reporter
 from idipsc.cli.demo_options import demo_options, load_kwargs
 from idipsc.demos.examples import Examples
@@ -34,7 +34,7 @@ def _score_options(f: F) -> F:
                      help="exit 4 when the satisfaction on the demonstrations is below SCORE")(f)
     f = click.option("--tolerance", type=click.IntRange(0), default=3, show_default=True, metavar="K",
                      help="a switch counts as caught when the policy makes it within ±K steps")(f)
-    f = click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=0.9, show_default=True,
+    f = click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=MIN_SCORE, show_default=True,
                      help="a transition predicate scoring below this is reported faulty")(f)
     f = click.option("--leniency", type=click.IntRange(0), default=REPAIR_LENIENCY, show_default=True,
                      metavar="K", help="stays within K steps before a demonstrated switch are not false "
@@ -121,7 +121,7 @@ def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path
     notes: list[Diagnostic] = []
     examples = _load(demo_paths, policy, options, notes)
     Reporter(fmt).emit(notes)
-    loc = localize(policy, examples, min_score=float(options.get("min_score", 0.9)),
+    loc = localize(policy, examples, min_score=float(options.get("min_score", MIN_SCORE)),
                    tolerance=int(options.get("tolerance", 3)),
                    leniency=int(options.get("leniency", REPAIR_LENIENCY)))
     if fmt == "json":

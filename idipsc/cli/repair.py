@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from idipsc.analysis.lenient import REPAIR_LENIENCY
+from idipsc.analysis.localize import MIN_SCORE
 from idipsc.cli.base import EXIT_NO_SOLUTION, Reporter, guarded, main
 from idipsc.cli.demo_options import DemoOptions, demo_options, read_demos
 from idipsc.demos.examples import Examples
@@ -82,7 +83,7 @@ def _report(res: RepairResult, demos: Examples, explain: bool) -> None:
 @click.option(
     "--min-score",
     type=click.FloatRange(0.0, 1.0),
-    default=0.9,
+    default=MIN_SCORE,
     show_default=True,
     help="a line scoring below this on the demonstrations is faulty",
 )

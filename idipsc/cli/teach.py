@@ -8,6 +8,7 @@ from typing import cast
 
 import click
 
+from idipsc.analysis.localize import CORRECTIONS_MIN_SCORE
 from idipsc.cli.base import guarded, main
 from idipsc.diagnostics import InputFileError, error
 from idipsc.domain import SOCNAV
@@ -42,9 +43,8 @@ def _bind(host: str, port: int) -> socket.socket:
               help="demonstrations file (.mcap; default POLICY-STEM.taught.mcap here); its examples are kept")
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
               help="where Save writes the policy (default POLICY-STEM.taught.asp here)")
-# 0.99, not repair's 0.9: the steps the policy drove agree with it by construction, so only the user's
-# labels and held actions can lower a line's score, and a few labels among hundreds of steps must count.
-@click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=0.99, show_default=True,
+# Not repair's MIN_SCORE: the steps the policy drove agree with it by construction (see localize.py).
+@click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=CORRECTIONS_MIN_SCORE, show_default=True,
               help="repair: a line scoring below this on the demonstrations is faulty")
 @click.option("--features", "features", type=click.Path(dir_okay=False), default=None,
               help="repair: a feature spec (TOML) naming the inputs and operators new conditions may use")

@@ -16,7 +16,7 @@ import numpy.typing as npt
 from idipsc import ir
 from idipsc.analysis import vector
 from idipsc.analysis.lenient import REPAIR_LENIENCY, LateStays
-from idipsc.analysis.localize import Localization, localize
+from idipsc.analysis.localize import MIN_SCORE, Localization, localize
 from idipsc.demos.examples import Examples, concat
 from idipsc.diagnostics import ProgramError, error
 from idipsc.pipeline import Compilation, compile_file
@@ -47,7 +47,7 @@ MIN_GAIN_PER_ATOM = 10.0
 class Options:
     """What `idipsc repair` is asked to do (its command-line options, minus the file names)."""
 
-    min_score: float = 0.9
+    min_score: float = MIN_SCORE
     params_only: bool = False
     keep_holes: bool = False
     timeout: float | None = None  # seconds for the whole run

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from idipsc import ir
+from idipsc.analysis.localize import CORRECTIONS_MIN_SCORE
 from idipsc.backend.python import emit_python, load_module
 from idipsc.diagnostics import IdipscError
 from idipsc.domain import SOCNAV
@@ -81,7 +82,7 @@ class Config:
     trial: int
     humans: int | None
     policy_out: Path
-    min_score: float = 0.99
+    min_score: float = CORRECTIONS_MIN_SCORE
     repair_timeout: float = 60.0
     features: FeatureSpec | None = None  # what repair may build new conditions from (`--features`)
 

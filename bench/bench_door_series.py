@@ -2,12 +2,15 @@
 on which door demonstrations repair happens to see.
 
 Run: /work/venv/bin/python bench/bench_door_series.py [--base DIR] [--series 5 15 25] [--trials 200] [--jobs 2]
+     [--features FILE] [--round-min-score S]
 
 Series s repairs Nice-I with the door oracle's ten episodes of series s and Greedy-I with greedy-door's of
 series s + 1, each through the experiment's two correction rounds (series + 100, + 200), exactly as the
 experiment does at seed 0 (which uses series 5 and 6). Every repaired policy then runs the experiment's 200
 door trials. The unrepaired policies run them too, as the baseline of the same process. DIR holds Nice-I.asp
 and Greedy-I.asp (a report's policies/); without it they are synthesized as the experiment synthesizes them.
+`--features` (a features file, as `idipsc repair --features`) and `--round-min-score` (the correction
+rounds' --min-score) measure repairs the experiment does not make.
 """
 
 from __future__ import annotations
@@ -19,9 +22,11 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from idipsc.analysis.localize import MIN_SCORE
 from idipsc.eval import experiments, learn
 from idipsc.eval.trials import Entry, evaluate
 from idipsc.sim.metrics import TrialResult
+from idipsc.synth.enumerate import FeatureSpec, load_feature_spec
 
 # (base policy, demonstrator, series offset from s): the experiment's NiceDoor-I and GreedyDoor-I.
 PIPELINES = (("Nice-I", "door", 0), ("Greedy-I", "greedy-door", 1))
@@ -45,13 +50,14 @@ def base_policies(base: Path | None, jobs: int) -> dict[str, str]:
     return {name: ctx.policy(name) for name, _, _ in PIPELINES}
 
 
-def repaired(text: str, oracle: str, series: int, jobs: int) -> str:
+def repaired(text: str, oracle: str, series: int, jobs: int, features: FeatureSpec | None = None,
+             round_min_score: float = MIN_SCORE) -> str:
     """The experiment's door repair of `text` with `oracle`'s demonstrations of `series`."""
     sizes = experiments.FULL
     spec = learn.DemoSpec(oracle, sizes.door_episodes, series, "door")
     demos = learn.record(spec)
     out, _ = learn.iterate(text, demos, spec, sizes.door_rounds, path="door.asp", timeout=sizes.learn_timeout,
-                           jobs=jobs)
+                           jobs=jobs, features=features, correction_min_score=round_min_score)
     return out
 
 
@@ -61,7 +67,10 @@ def main() -> None:
     ap.add_argument("--series", type=int, nargs="+", default=[5, 15, 25])
     ap.add_argument("--trials", type=int, default=experiments.FULL.door_trials)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--features", type=Path, help="a features file every repair is limited to")
+    ap.add_argument("--round-min-score", type=float, default=MIN_SCORE, help="the correction rounds' --min-score")
     args = ap.parse_args()
+    features = None if args.features is None else load_feature_spec(args.features)
     work = Path(tempfile.mkdtemp(prefix="idipsc-door-series-"))
     plan = experiments.Context(work, door_trials=args.trials).plan("door")  # the experiment's door trials
     bases = base_policies(args.base, args.jobs)
@@ -74,7 +83,8 @@ def main() -> None:
         for name, oracle, offset in PIPELINES:
             t0 = time.monotonic()
             path = work / f"{name}_s{s + offset}.asp"
-            path.write_text(repaired(bases[name], oracle, s + offset, args.jobs), encoding="utf-8")
+            path.write_text(repaired(bases[name], oracle, s + offset, args.jobs, features, args.round_min_score),
+                            encoding="utf-8")
             seconds.append(time.monotonic() - t0)
             entries.append(Entry(f"{name} + {oracle} series {s + offset}", str(path)))
     ev = evaluate(entries, plan, jobs=args.jobs)

@@ -5,11 +5,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from idipsc.analysis.localize import Localization, localize
+from idipsc.analysis.localize import MIN_SCORE, Localization, localize
 from idipsc.demos.examples import Examples, concat
 from idipsc.pipeline import compile_file
 from idipsc.sim.scenarios import CONFIGURATIONS, TIME_LIMIT, Kind
+
+if TYPE_CHECKING:
+    from idipsc.synth.enumerate import FeatureSpec
 
 Progress = Callable[[int, int], None]
 
@@ -81,14 +85,18 @@ def repair_text(
     examples: Examples,
     *,
     params_only: bool = False,
+    min_score: float = MIN_SCORE,
+    features: FeatureSpec | None = None,
     timeout: float | None = None,
     jobs: int = 1,
     path: str = "policy.asp",
 ) -> str:
-    """IDIPS repair (`params_only`: SRTR, parameters only) of a policy text; the best text found."""
+    """IDIPS repair (`params_only`: SRTR, parameters only) of a policy text; the best text found. As
+    `idipsc repair` with `--min-score` and `--features`."""
     from idipsc.synth.idips import Options, repair  # z3 and the synthesizer only when learning
 
-    res = repair(path, text, examples, None, Options(params_only=params_only, timeout=timeout, jobs=jobs))
+    opts = Options(min_score=min_score, params_only=params_only, timeout=timeout, jobs=jobs, features=features)
+    res = repair(path, text, examples, None, opts)
     return res.text
 
 
@@ -101,6 +109,8 @@ def iterate(
     path: str = "policy.asp",
     timeout: float | None = None,
     jobs: int = 1,
+    features: FeatureSpec | None = None,
+    correction_min_score: float = MIN_SCORE,
     progress: Callable[[str], Progress | None] = lambda label: None,
     note: Callable[[str], None] = lambda text: None,
 ) -> tuple[str, Examples]:
@@ -110,9 +120,11 @@ def iterate(
     example.
 
     First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
-    mistakes (say, following someone into a closed door); corrections do.
+    mistakes (say, following someone into a closed door); corrections do. Every repair may build new
+    conditions from `features` only; the rounds' repairs hold a line to `correction_min_score`
+    (CORRECTIONS_MIN_SCORE is `idipsc teach`'s; the experiments keep MIN_SCORE, see localize.py).
     """
-    text = repair_text(text, demos, timeout=timeout, jobs=jobs, path=path)
+    text = repair_text(text, demos, features=features, timeout=timeout, jobs=jobs, path=path)
     gathered, every = [demos], demos
     for r in range(1, rounds + 1):
         round_spec = DemoSpec(spec.oracle, spec.episodes, spec.seed + 100 * r, spec.kind, spec.time_limit)
@@ -120,7 +132,8 @@ def iterate(
         gathered.append(record(round_spec, progress=progress(f"corrections {r}"), correct=text, path=path))
         every = concat(gathered)
         note(f"round {r}: repairing again with {len(every)} examples …")
-        text = repair_text(text, every, timeout=timeout, jobs=jobs, path=path)
+        text = repair_text(text, every, min_score=correction_min_score, features=features, timeout=timeout,
+                           jobs=jobs, path=path)
     return text, every
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -95,6 +96,15 @@ def test_features_file_restricts_inputs_and_operators(examples, tmp_path) -> Non
         build_features(examples, restrict=FeatureSpec(inputs=("nose",)))
     with pytest.raises(FeatureSpecError):
         build_features(examples, restrict=FeatureSpec(inputs=("human_pos[7]",)))
+
+
+def test_the_bundled_door_features_file_builds_door_and_nearest_human_features(examples) -> None:
+    path = Path(__file__).resolve().parents[2] / "examples" / "door.features.toml"
+    fs = build_features(examples, depth=2, restrict=load_feature_spec(path))
+    texts = {render(e) for e in fs.exprs}
+    assert {"door_pos.x", "norm(door_pos)", "norm(human_pos[0])", "human_vel[0].x", "robot_vel.x"} <= texts
+    assert all("human_pos[1]" not in t and "human_vel[2]" not in t and "goal" not in t for t in texts)
+    assert [render(b.expr) for b in fs.bools] == ["door_open", "!door_open"]
 
 
 def test_angle_of_a_vector_that_is_sometimes_zero_is_left_out(examples, fs) -> None:

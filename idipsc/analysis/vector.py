@@ -68,9 +68,13 @@ def _np_atan2(y: Num, x: Num) -> Num:
 
 
 def _np_pow(x: Num, k: Num) -> Num:
-    # An array exponent, never a Python scalar: numpy turns `x ** 2.0` and `power(x, 0.5)` into x*x and
-    # sqrt(x), which differ from libm's pow (the interpreter's math.pow) in the last ulp and on -0.0/-inf.
-    return np.power(x, np.broadcast_to(k, np.broadcast(x, k).shape).copy())
+    # Arrays of at least one dimension, never scalars: numpy turns `x ** 2.0` and `power(x, 0.5)` into x*x
+    # and sqrt(x) for a scalar (0-d) exponent, which differ from libm's pow (the interpreter's math.pow) in
+    # the last ulp and on -0.0/-inf (a constant base such as `(-0.0) ^ (1/2)` is 0-d too: sqrt gave -0.0).
+    shape = np.broadcast(x, k).shape
+    base = np.array(np.broadcast_to(x, shape), dtype=np.float64, ndmin=1)
+    exponent = np.array(np.broadcast_to(k, shape), dtype=np.float64, ndmin=1)
+    return np.power(base, exponent).reshape(shape)
 
 
 def _atan2_ref(y: float, x: float) -> float:

@@ -141,6 +141,18 @@ def test_generated_expressions_agree(e: ir.Expr, states: list[dict[str, object]]
     assert same(eval_expr(e, ex, {"p": p}), interpreted(e, ex, {"p": p}))
 
 
+@pytest.mark.parametrize("k", [Fraction(1, 2), Fraction(3, 2), Fraction(2), Fraction(1, 3), Fraction(-1, 2)])
+@pytest.mark.parametrize("x", [-0.0, 0.0, -math.inf, math.inf, -1.0, 4.0])
+def test_a_constant_power_is_libms(x: float, k: Fraction) -> None:
+    """A constant base is a 0-d array, for which numpy computes `x ^ 0.5` as sqrt(x): -0.0 for -0.0, where
+    the interpreter's pow gives 0.0 (found by hypothesis as `(0, 0) * (-0.0) ^ (1/2)`)."""
+    e = ir.Pow(ir.Const(x, NUM), k, NUM)
+    ex = build_examples(GEN, [{"a": 0.0, "b": 0.0, "u": [0.0, 0.0], "v": [0.0, 0.0], "w": [[0.0, 0.0]] * 2,
+                               "f": True, "g": [True, False]}] * 2, ["A", "A"], ["A", "A"])
+    assert same(np.broadcast_to(eval_expr(e, ex, {"p": 0.0}), (2,)).astype(np.float64),
+                interpreted(e, ex, {"p": 0.0}))
+
+
 @pytest.mark.parametrize("name", ["abs", "sq", "sqrt", "sin", "cos", "min", "max", "angle_diff", "norm",
                                   "angle", "dot", "cross", "dist"])
 def test_every_primitive_on_special_values(name: str) -> None:

@@ -128,15 +128,25 @@ def _share(mask: BoolArray, weight: FloatArray) -> float:
     return 1.0 if total == 0.0 else float(weight[mask].sum()) / total
 
 
+def reach_masks(policy: ir.Policy, examples: Examples, values: Mapping[int, BoolArray]) -> list[BoolArray]:
+    """For each rule, the examples that reach it: its source is the previous action and no earlier line of
+    that source holds (with first-match semantics the later lines never see what an earlier line takes)."""
+    index = {a: k for k, a in enumerate(policy.domain.actions)}
+    taken = {a: np.zeros(len(examples), dtype=np.bool_) for a in policy.domain.actions}
+    out: list[BoolArray] = []
+    for i, rule in enumerate(policy.rules):
+        reach = (examples.prev == index[rule.source]) & ~taken[rule.source]
+        out.append(reach)
+        taken[rule.source] = taken[rule.source] | (reach & values[i])
+    return out
+
+
 def _line_scores(policy: ir.Policy, examples: Examples, values: Mapping[int, BoolArray], decision: IntArray,
                  min_score: float, late: LateStays) -> tuple[TransitionScore, ...]:
     index = {a: k for k, a in enumerate(policy.domain.actions)}
-    # taken[a]: an earlier line out of a already holds on the example, so later lines never see it
-    taken = {a: np.zeros(len(examples), dtype=np.bool_) for a in policy.domain.actions}
     out: list[TransitionScore] = []
-    for i, rule in enumerate(policy.rules):
+    for i, (rule, reach) in enumerate(zip(policy.rules, reach_masks(policy, examples, values), strict=True)):
         src, tgt = index[rule.source], index[rule.target]
-        reach = (examples.prev == src) & ~taken[rule.source]
         holds = values[i]
         wanted = examples.next == tgt
         pos, neg = reach & wanted, reach & ~wanted & ~late(src, tgt)
@@ -159,7 +169,6 @@ def _line_scores(policy: ir.Policy, examples: Examples, values: Mapping[int, Boo
             score=score, faulty=score < min_score or misfires,
             false_positive_examples=np.flatnonzero(fp), false_negative_examples=np.flatnonzero(fn),
         ))
-        taken[rule.source] = taken[rule.source] | (reach & holds)
     return tuple(out)
 
 
@@ -309,4 +318,4 @@ def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] 
 
 
 __all__ = ["CORRECTIONS_MIN_SCORE", "MIN_SCORE", "EpisodeOrder", "Localization", "MissingTransition", "TransitionScore",
-           "closed_loop_actions", "episode_order", "localize"]
+           "closed_loop_actions", "episode_order", "localize", "reach_masks"]

@@ -284,12 +284,13 @@ def eval_expr(e: ir.Expr, examples: Examples, params: Mapping[str, float] | None
     return np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=dtype)
 
 
-def rule_values(policy: ir.Policy, examples: Examples, params: Mapping[str, float] | None = None,
-                ) -> dict[int, BoolArray]:
-    """Each rule's predicate on every example, keyed by the rule's index in `policy.rules`."""
+def rule_values(policy: ir.Policy, examples: Examples, params: Mapping[str, float] | None = None, *,
+                memo: dict[int, Value] | None = None) -> dict[int, BoolArray]:
+    """Each rule's predicate on every example, keyed by the rule's index in `policy.rules`; `memo` (for the
+    same examples and params only) keeps every subexpression's value for evaluating parts of them later."""
     values = _values(policy, params)
     out: dict[int, BoolArray] = {}
-    memo: dict[int, Value] = {}  # shared: `from A, B` blocks give several rules the very same predicate
+    memo = {} if memo is None else memo  # shared: `from A, B` blocks give several rules the very same predicate
     for i, rule in enumerate(policy.rules):
         pred = eval_expr(rule.pred, examples, values, memo=memo)
         assert pred.dtype == np.bool_

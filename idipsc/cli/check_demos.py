@@ -17,11 +17,13 @@ import click
 from idipsc import ir
 from idipsc.analysis.lenient import REPAIR_LENIENCY
 from idipsc.analysis.localize import MIN_SCORE, Localization, TransitionScore, localize
+from idipsc.analysis.parts import PartScore, part_scores
 from idipsc.cli.base import EXIT_NO_SOLUTION, EXIT_OK, Reporter
 from idipsc.cli.demo_options import demo_options, load_kwargs
 from idipsc.demos.examples import Examples
 from idipsc.demos.load import load_many
 from idipsc.diagnostics import Diagnostic, ProgramError, error
+from idipsc.ir_print import format_expr
 from idipsc.pipeline import Compilation
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -67,8 +69,30 @@ def _share(k: int, n: int) -> str:
     return f"{k}/{n}"
 
 
+def _part_text(e: ir.Expr, sources: dict[str, str]) -> str:
+    """A part of a predicate as written, or in the canonical form when it comes from elsewhere."""
+    text = sources.get(e.span.file)
+    if text is not None and e.span.end_pos > e.span.start_pos:
+        return " ".join(text[e.span.start_pos : e.span.end_pos].split())
+    return format_expr(e)
+
+
+def format_parts(parts: Sequence[PartScore], policy: ir.Policy, sources: dict[str, str]) -> list[str]:
+    """One line per `||` part that alone fires wrongly more often than rightly (a candidate to delete)."""
+    out = []
+    for p in parts:
+        if p.harmful:
+            rule = policy.rules[p.rule_index]
+            out.append(f"  line {rule.line} ({rule.source} → {rule.target}), part {p.part + 1} of {p.parts}: "
+                       f"`{_part_text(p.expr, sources)}` alone fires wrongly {p.alone_wrong}×, rightly "
+                       f"{p.alone_right}×")
+    if out:
+        out.insert(0, "parts of `||` lines that do more harm than good (delete or retune them; repair only adds):")
+    return out
+
+
 def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
-                  demos: Sequence[Path]) -> str:
+                  demos: Sequence[Path], parts: Sequence[PartScore] = ()) -> str:
     """The human table: one row per `to` line, then the overall scores."""
     names = ", ".join(str(p) for p in demos)
     out = [f"{policy.path} on {names}: {loc.examples} examples"]
@@ -87,6 +111,7 @@ def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
     out.extend(row(t) for t in loc.transitions)
     if not loc.transitions:
         out.append("  (the policy has no `to` lines)")
+    out.extend(format_parts(parts, policy, sources))
     faulty = len(loc.faulty)
     out.append(f"faulty: {faulty} of {len(loc.transitions)} predicates score below {loc.min_score:g} "
                "or fire wrongly (or miss switches) more often than rightly" + (" (marked *)" if faulty else ""))
@@ -124,11 +149,13 @@ def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path
     loc = localize(policy, examples, min_score=float(options.get("min_score", MIN_SCORE)),
                    tolerance=int(options.get("tolerance", 3)),
                    leniency=int(options.get("leniency", REPAIR_LENIENCY)))
+    parts = part_scores(policy, examples, loc)
     if fmt == "json":
-        body = {"policy": compilation.path, "demos": [str(p) for p in demo_paths], **loc.to_json()}
+        body = {"policy": compilation.path, "demos": [str(p) for p in demo_paths], **loc.to_json(),
+                "parts": [{"line": policy.rules[p.rule_index].line, **p.to_json()} for p in parts]}
         click.echo(json.dumps(body))
     else:
-        click.echo(format_report(loc, policy, compilation.sources, demo_paths))
+        click.echo(format_report(loc, policy, compilation.sources, demo_paths, parts))
     fail_under = options.get("fail_under")
     if fail_under is not None and loc.satisfaction < float(fail_under):
         return EXIT_NO_SOLUTION

@@ -104,3 +104,29 @@ def test_imported_pips_policy_scored_on_a_pips_file(tmp_path: Path) -> None:
     [line] = report["transitions"]
     assert (line["from"], line["to"]) == ("GoAlone", "Halt")
     assert line["positives"] == 2  # GoAlone → Halt is demonstrated twice in nice_srtr
+
+
+def test_the_report_points_at_a_part_that_does_more_harm_than_good(tmp_path: Path) -> None:
+    text = """domain d; action A, B; input x: num[m]; input y: num[m];
+from A {
+    to B when x > 1 m || y > 1 m;
+}
+"""
+    policy = tmp_path / "two.asp"
+    policy.write_text(text)
+    states = [{"x": 0.0, "y": 2.0}] * 4 + [{"x": 0.0, "y": 0.0}] * 196 + [{"x": 2.0, "y": 0.0}] * 10
+    ex = build_examples(policy_from_text(text).domain, states, ["A"] * 210, ["A"] * 200 + ["B"] * 10,
+                        episode=list(range(210)))
+    demos = tmp_path / "two.jsonl"
+    save_demos(demos, ex)
+    code, out, _ = run(str(policy), str(demos))
+    assert code == 0, out
+    assert "parts of `||` lines that do more harm than good" in out
+    assert "  line 3 (A → B), part 2 of 2: `y > 1 m` alone fires wrongly 4×, rightly 0×" in out
+    assert "part 1 of 2" not in out
+    code, out, _ = run(str(policy), str(demos), "--format", "json")
+    report = json.loads(out.splitlines()[-1])
+    assert report["parts"] == [
+        {"line": 3, "part": 0, "parts": 2, "alone_right": 10, "alone_wrong": 0, "harmful": False},
+        {"line": 3, "part": 1, "parts": 2, "alone_right": 0, "alone_wrong": 4, "harmful": True},
+    ]

@@ -9,12 +9,14 @@ import click
 
 from idipsc.analysis.lenient import REPAIR_LENIENCY
 from idipsc.analysis.localize import MIN_SCORE
+from idipsc.analysis.parts import PartScore, part_scores
 from idipsc.cli.base import EXIT_NO_SOLUTION, Reporter, guarded, main
+from idipsc.cli.check_demos import format_parts
 from idipsc.cli.demo_options import DemoOptions, demo_options, read_demos
 from idipsc.demos.examples import Examples
 from idipsc.diagnostics import ProgramError, error
 from idipsc.fileio import write_atomic
-from idipsc.pipeline import compile_file
+from idipsc.pipeline import Compilation, compile_file
 from idipsc.synth.enumerate import load_feature_spec
 from idipsc.synth.idips import Options, RepairResult, repair
 
@@ -35,7 +37,17 @@ def _fmt(x: float | None) -> str:
     return "new" if x is None else f"{x:.3f}"
 
 
-def _report(res: RepairResult, demos: Examples, explain: bool) -> None:
+def _harmful_parts(res: RepairResult, check: Compilation, demos: Examples) -> list[str]:
+    """The repaired policy's `||` parts that alone misfire more often than they switch rightly (as `idipsc
+    check` lists them): repair never deletes a disjunct, so that is left to the user. None for a sketch."""
+    lowered = check.lowered
+    if check.policy is None or lowered is None or lowered.pred_holes or lowered.param_holes:
+        return []
+    parts: tuple[PartScore, ...] = part_scores(check.policy, demos, res.after)
+    return format_parts(parts, check.policy, check.sources)
+
+
+def _report(res: RepairResult, demos: Examples, explain: bool, parts: list[str]) -> None:
     a, b = res.before, res.after
     click.echo("predicates (score on the demonstrations, before → after):")
     for s in res.scores:
@@ -62,6 +74,8 @@ def _report(res: RepairResult, demos: Examples, explain: bool) -> None:
             rest = len(c.newly_satisfied) - _EXPLAIN_LIMIT
             if rest > 0:
                 click.echo(f"      … and {rest} more")
+    for line in parts:
+        click.echo(line)
     for note in res.notes:
         click.echo(f"note: {note}")
     if res.diff:
@@ -194,7 +208,7 @@ def repair_cmd(
         raise AssertionError(
             "the repaired policy does not type-check: " + "; ".join(d.message for d in check.diagnostics if d.is_error)
         )
-    _report(res, examples, explain)
+    _report(res, examples, explain, _harmful_parts(res, check, examples))
     same = Path(output).resolve() == Path(policy).resolve()
     if res.reached:
         write_atomic(output, res.text)

@@ -107,3 +107,16 @@ def test_fmt_accepts_the_repaired_file(files: dict[str, Path]) -> None:
     assert r.exit_code == 0
     after = compile_file(out).policy
     assert before is not None and after is not None and before.rules == after.rules
+
+
+def test_the_report_names_a_part_that_only_misfires_which_repair_leaves(files: dict[str, Path]) -> None:
+    # `|| human_vel[0].x > 0.9 m/s` halts for fast walkers, which the demonstrations never do; the halt
+    # line still scores above --min-score (stays dominate), so repair leaves it, and says so.
+    text = DOOR.read_text().replace(DOOR_LINE, DOOR_LINE.replace(";\n", " || human_vel[0].x > 0.9 m/s;\n"))
+    policy = files["dir"] / "fast.asp"
+    policy.write_text(text, encoding="utf-8")
+    out = files["dir"] / "fast_out.asp"
+    code, stdout, _ = _run(str(policy), str(files["demos"]), "-o", str(out))
+    assert code == 0 and out.read_text() == text
+    assert "parts of `||` lines that do more harm than good" in stdout
+    assert "line 10 (GoAlone → Halt), part 2 of 2: `human_vel[0].x > 0.9 m/s` alone fires wrongly 13×" in stdout

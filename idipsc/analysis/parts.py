@@ -69,8 +69,9 @@ def part_scores(policy: ir.Policy, examples: Examples, loc: Localization,
         positive = reach[t.rule_index] & (examples.next == index[rule.target])
         wrong = np.zeros(len(examples), dtype=np.bool_)
         wrong[t.false_positive_examples] = True
+        only_one: BoolArray = np.sum(held, axis=0) == 1  # where exactly one part holds, that part decides
         for k, (d, h) in enumerate(zip(chain, held, strict=True)):
-            alone: BoolArray = h & ~np.logical_or.reduce([q for j, q in enumerate(held) if j != k])
+            alone = h & only_one
             out.append(PartScore(t.rule_index, k, len(chain), d, int((positive & alone).sum()),
                                  int((wrong & alone).sum())))
     return tuple(out)

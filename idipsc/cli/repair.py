@@ -9,7 +9,7 @@ import click
 
 from idipsc.analysis.lenient import REPAIR_LENIENCY
 from idipsc.analysis.localize import MIN_SCORE
-from idipsc.analysis.parts import PartScore, part_scores
+from idipsc.analysis.parts import part_scores
 from idipsc.cli.base import EXIT_NO_SOLUTION, Reporter, guarded, main
 from idipsc.cli.check_demos import format_parts
 from idipsc.cli.demo_options import DemoOptions, demo_options, read_demos
@@ -43,8 +43,7 @@ def _harmful_parts(res: RepairResult, check: Compilation, demos: Examples) -> li
     lowered = check.lowered
     if check.policy is None or lowered is None or lowered.pred_holes or lowered.param_holes:
         return []
-    parts: tuple[PartScore, ...] = part_scores(check.policy, demos, res.after)
-    return format_parts(parts, check.policy, check.sources)
+    return format_parts(part_scores(check.policy, demos, res.after), check.policy, check.sources)
 
 
 def _report(res: RepairResult, demos: Examples, explain: bool, parts: list[str]) -> None:

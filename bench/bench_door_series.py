@@ -10,7 +10,7 @@ experiment does at seed 0 (which uses series 5 and 6). Every repaired policy the
 door trials. The unrepaired policies run them too, as the baseline of the same process. DIR holds Nice-I.asp
 and Greedy-I.asp (a report's policies/); without it they are synthesized as the experiment synthesizes them.
 `--features` (a features file, as `idipsc repair --features`) and `--round-min-score` (the correction
-rounds' --min-score) measure repairs the experiment does not make.
+rounds' --min-score; the experiment's is localize.ROUND_MIN_SCORE) measure repairs the experiment does not make.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from idipsc.analysis.localize import MIN_SCORE
+from idipsc.analysis.localize import ROUND_MIN_SCORE
 from idipsc.eval import experiments, learn
 from idipsc.eval.trials import Entry, evaluate
 from idipsc.sim.metrics import TrialResult
@@ -51,7 +51,7 @@ def base_policies(base: Path | None, jobs: int) -> dict[str, str]:
 
 
 def repaired(text: str, oracle: str, series: int, jobs: int, features: FeatureSpec | None = None,
-             round_min_score: float = MIN_SCORE) -> str:
+             round_min_score: float = ROUND_MIN_SCORE) -> str:
     """The experiment's door repair of `text` with `oracle`'s demonstrations of `series`."""
     sizes = experiments.FULL
     spec = learn.DemoSpec(oracle, sizes.door_episodes, series, "door")
@@ -68,7 +68,8 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=experiments.FULL.door_trials)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--features", type=Path, help="a features file every repair is limited to")
-    ap.add_argument("--round-min-score", type=float, default=MIN_SCORE, help="the correction rounds' --min-score")
+    ap.add_argument("--round-min-score", type=float, default=ROUND_MIN_SCORE,
+                    help="the correction rounds' --min-score (default: the experiment's)")
     args = ap.parse_args()
     features = None if args.features is None else load_feature_spec(args.features)
     work = Path(tempfile.mkdtemp(prefix="idipsc-door-series-"))

@@ -33,11 +33,15 @@ from idipsc.demos.examples import BoolArray, Examples, FloatArray, IntArray
 MIN_MISSES = 3
 # A line scoring below this on demonstrations is faulty (the paper's minScore).
 MIN_SCORE = 0.9
-# ... and on corrections of a policy as it drove (`idipsc teach`): the steps it drove agree with it by
-# construction, so only the corrections can lower a line's score, and a few of them among hundreds of such
-# steps must count. The experiments' iterate step keeps MIN_SCORE: with this score in its correction rounds
-# NiceDoor-I went from 85.5% to 95.5% door success on series 5 but GreedyDoor-I from 95.0% to 91.0% on
-# series 6, and neither mean over three series rose (README, bench/bench_door_series.py --round-min-score).
+# ... in the repairs of the paper's iterate step, which add corrections of the deployed policy to the first
+# demonstrations: the steps the policy drove itself agree with it by construction, so they lift every line's
+# score. In the door experiment they are 45% of the examples of the first round's repair and 63% of the
+# second's, so a line at MIN_SCORE on the demonstrator's own steps scores about 0.945 and 0.963 over all.
+# Measured over five demonstration series (README, bench/bench_door_series.py --round-min-score): mean door
+# success 89.7% → (NiceDoor-I) and 92.2% → (GreedyDoor-I) against MIN_SCORE.
+ROUND_MIN_SCORE = 0.95
+# ... and on corrections alone (`idipsc teach`), where nearly every step is the policy's own, so only the
+# corrections can lower a line's score and a few of them among hundreds of such steps must count.
 CORRECTIONS_MIN_SCORE = 0.99
 
 
@@ -317,5 +321,5 @@ def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] 
     )
 
 
-__all__ = ["CORRECTIONS_MIN_SCORE", "MIN_SCORE", "EpisodeOrder", "Localization", "MissingTransition", "TransitionScore",
-           "closed_loop_actions", "episode_order", "localize", "reach_masks"]
+__all__ = ["CORRECTIONS_MIN_SCORE", "MIN_SCORE", "ROUND_MIN_SCORE", "EpisodeOrder", "Localization",
+           "MissingTransition", "TransitionScore", "closed_loop_actions", "episode_order", "localize", "reach_masks"]

@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from idipsc.analysis.localize import MIN_SCORE, Localization, localize
+from idipsc.analysis.localize import MIN_SCORE, ROUND_MIN_SCORE, Localization, localize
 from idipsc.demos.examples import Examples, concat
 from idipsc.pipeline import compile_file
 from idipsc.sim.scenarios import CONFIGURATIONS, TIME_LIMIT, Kind
@@ -110,7 +110,7 @@ def iterate(
     timeout: float | None = None,
     jobs: int = 1,
     features: FeatureSpec | None = None,
-    correction_min_score: float = MIN_SCORE,
+    correction_min_score: float = ROUND_MIN_SCORE,
     progress: Callable[[str], Progress | None] = lambda label: None,
     note: Callable[[str], None] = lambda text: None,
 ) -> tuple[str, Examples]:
@@ -121,8 +121,8 @@ def iterate(
 
     First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
     mistakes (say, following someone into a closed door); corrections do. Every repair may build new
-    conditions from `features` only; the rounds' repairs hold a line to `correction_min_score`
-    (CORRECTIONS_MIN_SCORE is `idipsc teach`'s; the experiments keep MIN_SCORE, see localize.py).
+    conditions from `features` only. The first repair holds a line to MIN_SCORE, the rounds' repairs to
+    `correction_min_score`: their examples are partly the policy's own driving (localize.ROUND_MIN_SCORE).
     """
     text = repair_text(text, demos, features=features, timeout=timeout, jobs=jobs, path=path)
     gathered, every = [demos], demos

@@ -37,8 +37,8 @@ MIN_SCORE = 0.9
 # demonstrations: the steps the policy drove itself agree with it by construction, so they lift every line's
 # score. In the door experiment they are 45% of the examples of the first round's repair and 63% of the
 # second's, so a line at MIN_SCORE on the demonstrator's own steps scores about 0.945 and 0.963 over all.
-# Measured over five demonstration series (README, bench/bench_door_series.py --round-min-score): mean door
-# success 89.7% → (NiceDoor-I) and 92.2% → (GreedyDoor-I) against MIN_SCORE.
+# Over five demonstration series (README; bench/bench_door_series.py --round-min-score) mean door success
+# against MIN_SCORE: NiceDoor-I 89.7% → 92.9%, GreedyDoor-I 92.2% → 92.5%; 0.99 over three: 93.0%, 88.5%.
 ROUND_MIN_SCORE = 0.95
 # ... and on corrections alone (`idipsc teach`), where nearly every step is the policy's own, so only the
 # corrections can lower a line's score and a few of them among hundreds of such steps must count.

@@ -68,12 +68,15 @@ def _repair(s: Session) -> None:
 def test_clicking_through_teach_md_makes_nice_wait_at_the_door(tmp_path: Path) -> None:
     # as `idipsc teach examples/nice.asp --scenario door` starts it: every option at its default
     base = compile_policy(str(NICE), NICE.read_text(encoding="utf-8"), NICE.name)
-    s = Session(Config(str(NICE), "door", 0, 0, None, tmp_path / "out.asp"), DemoStore(tmp_path / "d.mcap", SOCNAV),
-                base)
-    for r in range(ROUNDS):
-        for trial in range(r * TRIALS_PER_ROUND, (r + 1) * TRIALS_PER_ROUND):
-            _teach_trial(s, trial)
-        _repair(s)
+    store = DemoStore(tmp_path / "d.mcap", SOCNAV)
+    s = Session(Config(str(NICE), "door", 0, 0, None, tmp_path / "out.asp"), store, base)
+    try:
+        for r in range(ROUNDS):
+            for trial in range(r * TRIALS_PER_ROUND, (r + 1) * TRIALS_PER_ROUND):
+                _teach_trial(s, trial)
+            _repair(s)
+    finally:
+        store.close()
     text = s.policy.text
     assert text != base.text
     taught = tmp_path / "nice-door.asp"

@@ -23,7 +23,8 @@ SYNTH_LENIENCY = 3
 # stays are enough to veto a right line or to pick a wrong one. On the door experiment's pipeline over
 # demonstration series 5 / 15 / 25 (bench/bench_door_series.py), 5 instead of 3 gave GreedyDoor-I
 # 95.0 / 88.0 / 86.0% instead of 92.5 / 35.5 / 83.0% and NiceDoor-I 85.5 / 98.0 / 93.5% instead of
-# 90.5 / 90.0 / 99.5%. With 5 in synthesis too, NiceDoor-I fell to 76.5% on series 5.
+# 90.5 / 90.0 / 99.5% (the rounds then held to MIN_SCORE). With 5 in synthesis too, NiceDoor-I fell to
+# 76.5% on series 5.
 REPAIR_LENIENCY = 5
 
 

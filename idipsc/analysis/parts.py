@@ -6,8 +6,9 @@ misfires. Repair only ever adds to a predicate (`|| ??`), and a part added in on
 stays when later demonstrations show it firing wrongly: in the door experiment's last round NiceDoor-I's
 Halt → GoAlone scored 0.94, but its `abs(dot(goal, human_vel[2])) > 32 m²/s` alone made 9 of the line's
 switches and 106 of its wrong ones at the closed door; deleting it by hand lifted door success from 85.5%
-to 94.0%. Repair cannot find that itself (README: every way tried of letting it do so did worse on
-average), but a person reading the report can.
+to 94.0%. (The experiment's rounds now hold a line to localize.ROUND_MIN_SCORE, where that line is faulty
+and SRTR retunes the part.) Letting repair delete such parts did worse on average (README), but a person
+reading the report can judge which to delete or retune.
 """
 
 from __future__ import annotations

@@ -98,7 +98,8 @@ def _report(res: RepairResult, demos: Examples, explain: bool, parts: list[str])
     type=click.FloatRange(0.0, 1.0),
     default=MIN_SCORE,
     show_default=True,
-    help="a line scoring below this on the demonstrations is faulty",
+    help="a line scoring below this on the demonstrations is faulty; where corrections (`record --correct`) "
+    "are among them, the door experiment's rounds use 0.95",
 )
 @click.option(
     "--keep",

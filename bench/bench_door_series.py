@@ -57,7 +57,7 @@ def repaired(text: str, oracle: str, series: int, jobs: int, features: FeatureSp
     spec = learn.DemoSpec(oracle, sizes.door_episodes, series, "door")
     demos = learn.record(spec)
     out, _ = learn.iterate(text, demos, spec, sizes.door_rounds, path="door.asp", timeout=sizes.learn_timeout,
-                           jobs=jobs, features=features, correction_min_score=round_min_score)
+                           jobs=jobs, features=features, round_min_score=round_min_score)
     return out
 
 

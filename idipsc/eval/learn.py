@@ -110,7 +110,7 @@ def iterate(
     timeout: float | None = None,
     jobs: int = 1,
     features: FeatureSpec | None = None,
-    correction_min_score: float = ROUND_MIN_SCORE,
+    round_min_score: float = ROUND_MIN_SCORE,
     progress: Callable[[str], Progress | None] = lambda label: None,
     note: Callable[[str], None] = lambda text: None,
 ) -> tuple[str, Examples]:
@@ -122,7 +122,7 @@ def iterate(
     First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
     mistakes (say, following someone into a closed door); corrections do. Every repair may build new
     conditions from `features` only. The first repair holds a line to MIN_SCORE, the rounds' repairs to
-    `correction_min_score`: their examples are partly the policy's own driving (localize.ROUND_MIN_SCORE).
+    `round_min_score`: their examples are partly the policy's own driving (localize.ROUND_MIN_SCORE).
     """
     text = repair_text(text, demos, features=features, timeout=timeout, jobs=jobs, path=path)
     gathered, every = [demos], demos
@@ -132,7 +132,7 @@ def iterate(
         gathered.append(record(round_spec, progress=progress(f"corrections {r}"), correct=text, path=path))
         every = concat(gathered)
         note(f"round {r}: repairing again with {len(every)} examples …")
-        text = repair_text(text, every, min_score=correction_min_score, features=features, timeout=timeout,
+        text = repair_text(text, every, min_score=round_min_score, features=features, timeout=timeout,
                            jobs=jobs, path=path)
     return text, every
 

@@ -46,5 +46,5 @@ def test_a_line_right_on_most_stays_is_repaired_only_at_the_stricter_score(
 
 def test_the_iterate_rounds_are_held_to_the_round_score() -> None:
     """The experiments' iterate step repairs its rounds at ROUND_MIN_SCORE unless told otherwise."""
-    default = inspect.signature(learn.iterate).parameters["correction_min_score"].default
+    default = inspect.signature(learn.iterate).parameters["round_min_score"].default
     assert default == ROUND_MIN_SCORE and MIN_SCORE < ROUND_MIN_SCORE < CORRECTIONS_MIN_SCORE

@@ -35,8 +35,9 @@ MIN_MISSES = 3
 MIN_SCORE = 0.9
 # ... in the repairs of the paper's iterate step, which add corrections of the deployed policy to the first
 # demonstrations: the steps the policy drove itself agree with it by construction, so they lift every line's
-# score. In the door experiment they are 45% of the examples of the first round's repair and 63% of the
-# second's, so a line at MIN_SCORE on the demonstrator's own steps scores about 0.945 and 0.963 over all.
+# score. In the door experiment the correction episodes, nearly all such steps, are 45% of the examples of
+# the first round's repair and 63% of the second's, so a line at MIN_SCORE on the demonstrator's own
+# demonstrations scores about 0.945 and 0.963 over all.
 # Over five demonstration series (README; bench/bench_door_series.py --round-min-score) mean door success
 # against MIN_SCORE: NiceDoor-I 89.7% → 92.9%, GreedyDoor-I 92.2% → 92.5%; 0.99 over three: 93.0%, 88.5%.
 ROUND_MIN_SCORE = 0.95

@@ -39,7 +39,7 @@ def _fmt(x: float | None) -> str:
 
 def _harmful_parts(res: RepairResult, check: Compilation, demos: Examples) -> list[str]:
     """The repaired policy's `||` parts that alone misfire more often than they switch rightly (as `idipsc
-    check` lists them): repair never deletes a disjunct, so that is left to the user. None for a sketch."""
+    check` lists them): repair never deletes a disjunct, so that is left to the user. Nothing for a sketch."""
     lowered = check.lowered
     if check.policy is None or lowered is None or lowered.pred_holes or lowered.param_holes:
         return []

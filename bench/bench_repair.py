@@ -2,7 +2,7 @@
 
 Run: /work/venv/bin/python bench/bench_repair.py [--n 2000] [--repeat 3]
 The door demonstrations come from the simulator's hand-written `door` oracle (idipsc.sim.oracles) over
-random socnav states; the pips figures are set beside shared/data/pips/BASELINE.md's as ratios.
+random socnav states; the pips figures are set beside tests/data/pips/BASELINE.md's as ratios.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from idipsc.synth.idips import Options, RepairResult, repair
 
 ROOT = Path(__file__).resolve().parents[1]
 DOOR = ROOT / "examples" / "door.asp"
-PIPS = ROOT.parent / "shared" / "data" / "pips"
+PIPS = ROOT / "tests" / "data" / "pips"
 DOOR_LINE = "    to Halt   when !door_open && norm(door_pos) < door_stop;\n"
 PIPS_SRTR_SECONDS = 0.17  # BASELINE.md: `srtr` on nice_srtr/merged.json with the shipped dipsl3 sketches
 PIPS_DIPR_SECONDS = 0.20  # BASELINE.md: `dipr` on nice_dipr/merged.json with the same sketches

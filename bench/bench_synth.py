@@ -29,7 +29,7 @@ from idipsc.synth import ldips  # noqa: E402
 from idipsc.synth import params as P  # noqa: E402
 from idipsc.synth.enumerate import FeatureSet, build_features  # noqa: E402
 
-PIPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "pips"  # shared/ beside the checkout
+PIPS = Path(__file__).resolve().parents[1] / "tests" / "data" / "pips"  # bundled, see its README
 # pips `ldips-l3` on the same files (BASELINE.md): (seconds, features) per feature depth
 PIPS_NICE = {2: (0.49, 136), 3: (1.16, 1747)}
 PIPS_TOY = (0.05, 4)

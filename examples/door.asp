@@ -1,8 +1,8 @@
 // door.asp: wait for a closed door, otherwise the "nice" hallway behaviour
 use socnav;                          // stdlib/socnav.asp: actions and inputs of the hallway domain
 
-param near:    m   = 2.0 m;          // a tunable threshold: name, unit, default
-param gap:     m   = 1.0 m;
+param near: m = 2.0 m;               // a tunable threshold: name, unit, default
+param gap: m = 1.0 m;
 param closing: m/s = 0.0 m/s;
 param door_stop: m = 1.5 m;
 

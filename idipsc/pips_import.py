@@ -3,7 +3,7 @@
 pips (the IDIPS paper's C++ tool) stores a policy as files `Start_Next.json`, one predicate per transition,
 plus optionally `transitions.txt` giving the order in which they are tried; the first that holds wins,
 otherwise the action stays. Its stored policies were evaluated with operators that differ from their
-names (shared/data/pips/README.md): `SqDist` is the plain distance, `Norm` the squared norm, `Cross` adds,
+names (tests/data/pips/README.md): `SqDist` is the plain distance, `Norm` the squared norm, `Cross` adds,
 and `Gt`/`Lt` require a margin of 1e-6. `semantics="pips"` reproduces that; `semantics="fixed"` gives each
 operator its intended meaning. Either way pips computed in float32 and this translation in float64.
 """

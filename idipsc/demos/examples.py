@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -12,6 +13,12 @@ from idipsc.domain import Domain
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+InputArray = FloatArray | npt.NDArray[np.bool_]
+
+
+def concat_input(columns: Sequence[InputArray]) -> InputArray:
+    """One input's columns end to end. They share a dtype, which numpy keeps; its stubs widen a union's."""
+    return cast(InputArray, np.concatenate(columns))
 BoolArray = npt.NDArray[np.bool_]
 
 
@@ -25,7 +32,7 @@ class Examples:
     """
 
     domain: Domain
-    inputs: dict[str, npt.NDArray[np.float64] | npt.NDArray[np.bool_]]
+    inputs: dict[str, InputArray]
     prev: IntArray
     next: IntArray
     episode: IntArray
@@ -94,7 +101,7 @@ def concat(parts: Sequence[Examples]) -> Examples:
     keep_extra = all(p.extra for p in parts)
     return Examples(
         domain=domain,
-        inputs={s.name: np.concatenate([p.inputs[s.name] for p in parts]) for s in domain.inputs},
+        inputs={s.name: concat_input([p.inputs[s.name] for p in parts]) for s in domain.inputs},
         prev=np.concatenate([p.prev for p in parts]),
         next=np.concatenate([p.next for p in parts]),
         episode=np.concatenate(episodes),

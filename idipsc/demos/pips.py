@@ -32,7 +32,7 @@ from idipsc.units import Dim
 # Mapped onto another domain (`target_domain`), a variable map names for each pips variable the input (or
 # array element) it fills: `"front_p": "human_pos[0]"`; a bool input may come from a number with a
 # threshold: `"DoorState": "door_open > 1"`. For the socnav domain the built-in map `PIPS_SOCNAV_MAP` is
-# used by default, with these assumptions, all checked against shared/data/pips:
+# used by default, with these assumptions, all checked against tests/data/pips:
 # - `front_p`, `fLeft_p`, `fRight_p` (and `_v`) are the humans ahead in the robot's lane, front-left and
 #   front-right, in the robot frame; they fill slots 0, 1, 2 of `human_pos`/`human_vel` (`humanA/B/C_*`,
 #   the nearest three ahead in pips' later recorder, fill the same slots).

@@ -7,16 +7,15 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
-from idipsc.demos.examples import Examples, FloatArray, IntArray
+from idipsc.demos.examples import Examples, FloatArray, InputArray, IntArray, concat_input
 from idipsc.demos.schema import KNOWN_KEYS, describe_spec
 from idipsc.diagnostics import Diagnostic, InputFileError, Severity
 from idipsc.domain import Domain, InputSpec
 
 DEFAULT_DT = 0.1  # seconds between examples when a format stores no time (pips, hand-written JSONL)
 
-Array = npt.NDArray[np.float64] | npt.NDArray[np.bool_]
+Array = InputArray
 
 
 class Problem(Exception):
@@ -237,7 +236,7 @@ def concat_columns(domain: Domain, parts: Sequence[Columns]) -> Columns:
     if any(p.extra is not None for p in parts):
         extra = [e for p in parts for e in (p.extra if p.extra is not None else [{}] * len(p))]
     return Columns(
-        {s.name: np.concatenate([p.inputs[s.name] for p in parts]) for s in domain.inputs},
+        {s.name: concat_input([p.inputs[s.name] for p in parts]) for s in domain.inputs},
         np.concatenate([p.prev for p in parts]), np.concatenate([p.next for p in parts]),
         np.concatenate([p.episode for p in parts]), np.concatenate([p.t for p in parts]),
         np.concatenate([p.weight for p in parts]), [s for p in parts for s in p.source], extra,

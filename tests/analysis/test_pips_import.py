@@ -24,7 +24,7 @@ from idipsc.pipeline import compile_file
 from idipsc.pips_import import PipsPolicy, PipsRule, import_pips, read_pips_policy, split_names, to_asp
 from idipsc.pips_translate import ObstacleInput
 
-PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"  # shared/ beside the checkout
+PIPS = Path(__file__).resolve().parents[1] / "data" / "pips"  # bundled, see its README
 FOLDERS = sorted(p.parent for p in PIPS.glob("*/*/*_*.json") if p.parent.name not in ("evals", "examples")
                  and p.name != "merged.json")
 FOLDERS = sorted(set(FOLDERS) | {p for p in (PIPS / "policies").iterdir() if p.is_dir()})

@@ -15,8 +15,8 @@ from idipsc.demos.schema import FORMAT, SCHEMA_NAME, TOPIC, schema_bytes
 from idipsc.domain import SOCNAV, Domain, InputKind, InputSpec
 from idipsc.units import Dim
 
-# shared/ lies beside the repository (../shared/data/pips, as the README says), in CI as here.
-PIPS = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "pips"
+# The pips data is bundled in the repository (tests/data/pips, MIT, origin in its README).
+PIPS = Path(__file__).resolve().parents[1] / "data" / "pips"
 
 
 def socnav_examples(n: int, seed: int = 0, episodes: int = 3) -> Examples:

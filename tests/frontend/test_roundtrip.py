@@ -86,23 +86,10 @@ def test_examples_and_stdlib_round_trip(path: Path) -> None:
     assert print_module(module) == formatted  # without the source text, node positions place comments alike
 
 
-@pytest.mark.parametrize("name", ["nice.asp", "greedy.asp", "thermostat.asp"])
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "examples").glob("*.asp")))
 def test_own_examples_are_formatted(name: str) -> None:
     text = (ROOT / "examples" / name).read_text(encoding="utf-8")
     assert format_text(text) == text
-
-
-def test_door_differs_only_in_param_alignment() -> None:
-    """door.asp is the reference's text verbatim; fmt only closes up the aligned params and keeps the rest,
-    including the door-style `to` lines broken before `&&` with the operands lined up."""
-    text = (ROOT / "examples" / "door.asp").read_text(encoding="utf-8")
-    formatted = format_text(text)
-    changed = [(a, b) for a, b in zip(text.splitlines(), formatted.splitlines(), strict=True) if a != b]
-    assert changed == [
-        ("param near:    m   = 2.0 m;          // a tunable threshold: name, unit, default",
-         "param near: m = 2.0 m;               // a tunable threshold: name, unit, default"),
-        ("param gap:     m   = 1.0 m;", "param gap: m = 1.0 m;"),
-    ]
 
 
 def test_layout() -> None:

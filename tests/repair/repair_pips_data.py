@@ -8,7 +8,7 @@ from idipsc.demos.examples import Examples
 from idipsc.demos.pips import read_pips
 from idipsc.domain import Domain
 
-PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"
+PIPS = Path(__file__).resolve().parents[1] / "data" / "pips"  # bundled, see its README
 
 
 def pips_examples(path: str | Path, domain: Domain) -> Examples:

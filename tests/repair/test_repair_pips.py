@@ -14,8 +14,6 @@ from idipsc.pips_import import import_pips
 from idipsc.pips_translate import ObstacleInput
 from idipsc.synth.idips import Options, RepairResult, repair
 
-pytestmark = pytest.mark.skipif(not PIPS.exists(), reason="the pips data is not in ../shared")
-
 
 @pytest.fixture(scope="module")
 def dipsl3(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, str]:

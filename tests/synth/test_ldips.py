@@ -15,7 +15,7 @@ from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import build_features
 
-PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"  # shared/ beside the checkout
+PIPS = Path(__file__).resolve().parents[1] / "data" / "pips"  # bundled, see its README
 
 GENERATOR = """use socnav;
 from GoAlone {

@@ -102,6 +102,37 @@ def new_params(comp: Compilation, text: str, lines: Sequence[str]) -> Edit:
     return Edit(pos, pos, block, order=0)
 
 
+def new_fn(comp: Compilation, text: str, line: str) -> Edit:
+    """Insert a `fn` line after the file's last `fn` (else after its params, which `new_params` adds to
+    at the same place first), so a helper comes after everything its body may name."""
+    decls = _root(comp).decls
+    fns = [d for d in decls if isinstance(d, ast.FnDecl) and d.span.file == comp.path]
+    if not fns:
+        edit = new_params(comp, text, [line])
+        return Edit(edit.start, edit.end, edit.new, order=1)
+    pos = _line_end(text, fns[-1].span.end_pos)
+    lead = "" if text[pos - 1 : pos] == "\n" else "\n"
+    return Edit(pos, pos, f"{lead}{line}\n", order=1)
+
+
+def guard_block(comp: Compilation, text: str, sources: Sequence[str], target: str, pred: str) -> Edit:
+    """A `from` block of one line, `to target when pred`, before the file's first `from` block: it comes
+    first among the lines of each of `sources` (guard.py)."""
+    blocks = [d for d in _root(comp).decls if isinstance(d, ast.FromBlock) and d.span.file == comp.path]
+    block = f"from {', '.join(sources)} {{\n    to {target} when {pred};\n}}\n"
+    if not blocks:
+        lead = "" if text.endswith("\n") or not text else "\n"
+        return Edit(len(text), len(text), f"{lead}\n{block}")
+    pos = _line_start(text, blocks[0].span.start_pos)
+    # Comment lines just above the first block belong to it: the guard goes above them.
+    while pos > 0:
+        prev = _line_start(text, pos - 1)
+        if not text[prev:pos].lstrip().startswith("//"):
+            break
+        pos = prev
+    return Edit(pos, pos, block + "\n")
+
+
 def _block_of(comp: Compilation, rule: ir.Rule) -> ast.FromBlock | None:
     for d in _root(comp).decls:
         if isinstance(d, ast.FromBlock) and d.span.start_pos <= rule.span.start_pos < d.span.end_pos:
@@ -182,7 +213,9 @@ __all__ = [
     "Edit",
     "EditError",
     "apply",
+    "guard_block",
     "literal_unit",
+    "new_fn",
     "new_params",
     "new_rule",
     "param_default",

@@ -21,7 +21,7 @@ from idipsc.demos.examples import Examples, concat
 from idipsc.diagnostics import ProgramError, error
 from idipsc.pipeline import Compilation, compile_file
 from idipsc.span import NOWHERE
-from idipsc.synth import edit, render, srtr
+from idipsc.synth import edit, guard, objective, render, srtr
 from idipsc.synth.enumerate import FeatureSet, FeatureSpec, build_features
 from idipsc.synth.partial import NotLinear, params_of, partial_eval
 from idipsc.synth.predicates import synthesize_predicate
@@ -29,19 +29,7 @@ from idipsc.synth.repair import extend, rule_masks, with_predicate, with_rule
 from idipsc.unitexpr import unit_from_text
 
 BoolArray = npt.NDArray[np.bool_]
-ChangeKind = Literal["params", "extend", "new_rule"]
-
-# Minimal syntactic change: an extension or a new line a1 → a2 must make more demonstrations agree
-# (lenient satisfaction, in examples) for each atom it adds, both against the committed policy and against
-# SRTR alone (`_Run._earns`): a twentieth of the demonstrated switches a1 → a2, at least one example and
-# at most ten. Label noise (slips, late reactions) comes with the switches, and an atom that gains less than
-# that mostly memorizes it; a chain of such atoms grows a predicate nobody can read. An atom is any leaf the
-# edit adds, a bool input too (`&& !human_present[0]` switches P off as surely as a threshold would). A
-# tenth was too dear for the door: Halt → GoAlone's `door_open` extension gains 26 examples for 4 atoms of
-# 69 switches.
-MIN_GAIN_SWITCH_SHARE = 0.05
-MIN_GAIN_PER_ATOM = 10.0
-
+ChangeKind = Literal["params", "extend", "new_rule", "guard"]
 
 @dataclass(frozen=True)
 class Options:
@@ -177,6 +165,8 @@ class _Run:
         self.sketches: list[tuple[str, str]] = []  # (filled predicate text, its sketch) for --keep-holes
         self.hole_params: list[str] = []  # param lines added for holes (dropped again by --keep-holes)
         self.extended: set[tuple[str, str, int]] = set()
+        self.guarded: set[str] = set()  # targets given a guard (one each)
+        self.guards_done = False  # no guard paid last time: not sought again (each search synthesizes)
         # Lines no change could help are not tried again after other lines change: each try costs a
         # synthesis, and a repair elsewhere seldom makes an unrepairable line repairable.
         self.failed: set[tuple[str, str, int]] = set()
@@ -256,13 +246,13 @@ class _Run:
         return gained >= self.gain_per_atom(pair) * atoms - 1e-9
 
     def gain_per_atom(self, pair: tuple[str, str] | None) -> float:
-        """MIN_GAIN_SWITCH_SHARE of the demonstrated switches of `pair`, between 1 and MIN_GAIN_PER_ATOM."""
+        """The price of an atom added to a line of `pair` (objective.py), from its demonstrated switches."""
         if pair is None:
-            return 1.0
+            return objective.MIN_ATOM_PRICE
         actions = self.demos.domain.actions
         a, b = actions.index(pair[0]), actions.index(pair[1])
-        switches = int(((self.demos.prev == a) & (self.demos.next == b)).sum())
-        return max(1.0, min(MIN_GAIN_PER_ATOM, MIN_GAIN_SWITCH_SHARE * switches))
+        switches = float(self.demos.weight[(self.demos.prev == a) & (self.demos.next == b)].sum())
+        return objective.atom_price(switches)
 
     def _try(
         self,
@@ -313,11 +303,13 @@ class _Run:
         if compiled is None:
             self.notes.append("an edit did not type-check and was dropped (this is a bug in idipsc)")
             return False
-        if not self._better(compiled, cands[-1].key if cands[-1].kind != "new_rule" else None):
+        if not self._better(compiled, cands[-1].key if cands[-1].kind in ("params", "extend") else None):
             return False  # the compiled literals decide differently from the IR (should not happen)
         prev = self.state
         for c in cands:
             before, after = self.score_of(prev, c.key), self.score_of(c.state, c.key)
+            if c.kind == "guard":  # a guard changes several lines at once: the policy's score tells
+                before, after = prev.loc.lenient_satisfaction, c.state.loc.lenient_satisfaction
             self.changes.append(
                 Change(
                     c.kind,
@@ -425,6 +417,39 @@ class _Run:
         return _Cand(new, "extend", key, f"{ext.fault}: {ext.shape}", status, ((ext.text, ext.sketch),), tuple(lines),
                      atoms)
 
+    def add_guard(self) -> bool:
+        """The guard (guard.py) that gains most on held-out episodes, over every target without one."""
+        st = self.state
+        if self.guards_done:
+            return False
+        sources = guard.own_sources(st.policy, self.path)
+        found: list[guard.Guard] = []
+        for target in st.policy.domain.actions:
+            if target in self.guarded or self.out_of_time():
+                continue
+            g = guard.find(st.policy, self.train, st.params, self.late_train, self.feature_set(), target, sources,
+                           taken=self.taken_names(st), deadline=self.deadline, jobs=self.opts.jobs)
+            if g is not None:
+                found.append(g)
+        for g in sorted(found, key=lambda g: -g.held_out):
+            lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in g.params]
+            edits = [edit.new_fn(st.comp, st.text, f"fn {g.name}() -> bool = {g.text};"),
+                     edit.guard_block(st.comp, st.text, g.sources, g.target, f"{g.name}()")]
+            if lines:
+                edits.append(edit.new_params(st.comp, st.text, lines))
+            new = self._try(st, edits, guard.with_guard(st.policy, g, self.path), None)
+            if new is None:
+                continue
+            detail = (f"new first line `to {g.target} when {g.name}()` from {', '.join(g.sources)}, "
+                      f"{g.name}() = {g.text} (gains {g.gain:g} examples, {g.held_out:g} on held-out episodes)")
+            cand = _Cand(new, "guard", (", ".join(g.sources), g.target, 0), detail,
+                         "timeout" if g.timed_out else "ok", (), tuple(lines), g.atoms)
+            if self.commit([cand]):
+                self.guarded.add(g.target)
+                return True
+        self.guards_done = True
+        return False
+
     def add_missing(self) -> bool:
         st = self.state
         for m in st.loc.missing:
@@ -522,7 +547,11 @@ class _Run:
         return self._gains_enough(chain[-1].state, tuned.state, sum(c.atoms for c in chain), pair)
 
     def step(self) -> bool:
-        """One accepted change (then the caller re-localizes), or False when nothing more helps."""
+        """One accepted change (then the caller re-localizes), or False when nothing more helps.
+
+        Guards first: where one condition explains the faults of several lines, it is the smaller change."""
+        if not self.opts.params_only and self.add_guard():
+            return True
         for t in self.state.loc.faulty:  # file order: earlier lines decide what later lines see
             key = _key(self.state.policy, t.rule_index)
             if key in self.failed:

@@ -1,0 +1,210 @@
+"""Guard repair: one condition that sends several actions to the same target, written once as a `fn` and
+tried first in each of them (`from GoAlone, Follow, Halt { to Halt when wait_for_door(); }`).
+
+New demonstrations often show one new situation that overrides the whole policy — a closed door ahead
+means halt, whatever the robot was doing. Extending each line separately (`P || ??` on GoAlone → Halt,
+`P && ??` on Halt → GoAlone, …) writes that situation once per line, each copy fitted to the few examples
+of its line, and a 20-atom policy comes out of a 3-atom idea. A guard is the paper's minimal change for it:
+its condition is synthesized once over the examples of every source it serves.
+
+A source's examples split three ways under a guard: where it holds and the demonstrator chose the target
+(or stayed there a few lenient steps before switching to it), the guard is right; where it holds and the
+policy already agreed with a different choice, it breaks the policy; everywhere else it changes nothing
+that counts. Synthesis sees exactly the first two groups as positives and negatives.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from idipsc import ir
+from idipsc.analysis import vector
+from idipsc.analysis.lenient import LateStays
+from idipsc.demos.examples import BoolArray, Examples, FloatArray
+from idipsc.synth import objective
+from idipsc.synth.enumerate import FeatureSet
+from idipsc.synth.predicates import SynthResult, synthesize_predicate
+from idipsc.synth.render import fresh_name
+
+MAX_ATOMS = 3  # the guard's condition: the atom count is chosen by the held-out gain, up to this
+
+
+@dataclass(frozen=True)
+class Guard:
+    """A synthesized guard: `to target when NAME()` first in each of `sources`, NAME's body `pred`."""
+
+    target: str
+    sources: tuple[str, ...]
+    name: str
+    pred: ir.Expr
+    text: str
+    params: tuple[ir.Param, ...]
+    gain: float  # examples it makes agree, net, on all the demonstrations
+    held_out: float  # … on episodes it was not fitted to (objective.held_out_gain)
+    atoms: int
+    timed_out: bool
+
+
+@dataclass(frozen=True)
+class _Groups:
+    """Per source: where a guard to the target is right and the policy is not (pos), and where the policy
+    is right and a guard would break it (neg)."""
+
+    pos: dict[str, BoolArray]
+    neg: dict[str, BoolArray]
+    switches: float  # weight of the switch examples the guard serves: into the target, or out of it
+
+    def union(self, sources: Sequence[str], mask: BoolArray | None = None) -> tuple[BoolArray, BoolArray]:
+        pos = np.logical_or.reduce([self.pos[s] for s in sources])
+        neg = np.logical_or.reduce([self.neg[s] for s in sources])
+        return (pos, neg) if mask is None else (pos & mask, neg & mask)
+
+
+def groups(policy: ir.Policy, ex: Examples, params: dict[str, float], late: LateStays, target: str,
+           sources: Sequence[str]) -> _Groups:
+    """The guard's positives and negatives in each source, leniently: a stay a few steps before a switch
+    source → target is no error of a guard that switches there already (analysis/lenient.py)."""
+    actions = policy.domain.actions
+    t = actions.index(target)
+    decision = vector.decide(policy, ex, params)
+    agrees = (decision == ex.next) | late.forgiven(decision)
+    pos: dict[str, BoolArray] = {}
+    neg: dict[str, BoolArray] = {}
+    for s in sources:
+        k = actions.index(s)
+        here = ex.prev == k
+        right = here & (ex.next == t)
+        if k != t:
+            right |= here & late(k, t)
+        pos[s] = right & ~agrees
+        neg[s] = here & agrees & ~right
+    served = np.isin(ex.prev, [actions.index(s) for s in sources]) & (ex.next != ex.prev)
+    served &= (ex.next == t) | (ex.prev == t)
+    return _Groups(pos, neg, float(ex.weight[served].sum()))
+
+
+def _net(h: BoolArray, pos: BoolArray, neg: BoolArray, w: FloatArray) -> float:
+    return float(w[pos & h].sum()) - float(w[neg & h].sum())
+
+
+def _values(res: SynthResult, ex: Examples) -> BoolArray:
+    params = {p.name: p.default for p in res.params if p.default is not None}
+    return np.asarray(vector.eval_expr(res.pred, ex, params), dtype=np.bool_)
+
+
+def _input_words(e: ir.Expr, out: list[str]) -> None:
+    """The first word of every input's name the expression reads, in order."""
+    match e:
+        case ir.InputRef(name=name):
+            out.append(name.split("_")[0])
+        case ir.Const() | ir.ParamRef() | ir.PredHole():
+            pass
+        case ir.Neg(operand=o) | ir.Not(operand=o) | ir.Pow(base=o) | ir.Component(operand=o):
+            _input_words(o, out)
+        case ir.Arith(left=a, right=b) | ir.Compare(left=a, right=b) | ir.Logic(left=a, right=b):
+            _input_words(a, out)
+            _input_words(b, out)
+        case ir.MakeVec(x=a, y=b):
+            _input_words(a, out)
+            _input_words(b, out)
+        case ir.Prim(args=args):
+            for a in args:
+                _input_words(a, out)
+
+
+def _topic(pred: ir.Expr) -> str:
+    """The word most of the condition's inputs start with (`door_open`, `door_pos` → `door`), else ''."""
+    words: list[str] = []
+    _input_words(pred, words)
+    if not words:
+        return ""
+    best = max(sorted(set(words)), key=words.count)
+    return best if words.count(best) * 2 > len(words) else ""
+
+
+def snake(name: str) -> str:
+    """`GoAlone` → `go_alone`: identifiers made from action names."""
+    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", name).lower()
+
+
+def find(
+    policy: ir.Policy,
+    ex: Examples,
+    params: dict[str, float],
+    late: LateStays,
+    features: FeatureSet,
+    target: str,
+    sources: Sequence[str],
+    *,
+    taken: frozenset[str],
+    deadline: float | None = None,
+    jobs: int = 1,
+) -> Guard | None:
+    """The guard to `target` over `sources` that pays for its atoms on held-out episodes, or None.
+
+    Its size is chosen by the held-out gain less the atoms' price (objective.py), then its condition is
+    fitted on every example, and each source keeps the guard only where it gains there.
+    """
+    g = groups(policy, ex, params, late, target, sources)
+    w = ex.weight
+    price = objective.atom_price(g.switches)
+    all_pos, _ = g.union(sources)
+    if float(w[all_pos].sum()) < price:
+        return None  # too little to explain for even one atom
+    prefix = snake(target)
+    folds = objective.episode_folds(ex.episode)
+
+    def synth(train: BoolArray | None, atoms: int) -> SynthResult:
+        pos, neg = g.union(sources, train)
+        return synthesize_predicate(features, pos, neg, w, max_atoms=atoms, param_prefix=prefix,
+                                    taken_names=taken, deadline=deadline, jobs=jobs)
+
+    def value(atoms: int) -> float:
+        def fit(train: BoolArray) -> Callable[[BoolArray], float] | None:
+            res = synth(train, atoms)
+            if ir.const_bool(res.pred) is not None:
+                return None
+            h = _values(res, ex)
+            kept = [s for s in sources if _net(h & train, g.pos[s], g.neg[s], w) > 0]
+            return lambda test: sum(_net(h & test, g.pos[s], g.neg[s], w) for s in kept)
+
+        return objective.held_out_gain(fit, folds)
+
+    scored = [(value(n) - price * n, n) for n in range(1, MAX_ATOMS + 1)]
+    best_value, size = max(scored, key=lambda vn: (vn[0], -vn[1]))
+    if best_value < 0:
+        return None
+    res = synth(None, size)
+    if ir.const_bool(res.pred) is not None:
+        return None
+    h = _values(res, ex)
+    kept = tuple(s for s in sources if _net(h, g.pos[s], g.neg[s], w) >= objective.MIN_ATOM_PRICE)
+    gain = sum(_net(h, g.pos[s], g.neg[s], w) for s in kept)
+    atoms = ir.atom_count(res.pred)
+    if not kept or not objective.pays(gain, atoms, g.switches):
+        return None
+    topic = _topic(res.pred)
+    name = fresh_name(f"{prefix}_for_{topic}" if topic else f"{prefix}_first", taken)
+    return Guard(target, kept, name, res.pred, res.text, res.params, gain, best_value + price * size, atoms,
+                 res.timed_out)
+
+
+def with_guard(policy: ir.Policy, guard: Guard, path: str) -> ir.Policy:
+    """The policy with the guard's line first among each of its sources' lines of `path` (the IR the edit
+    compiles to: a new block before the file's first `from` block)."""
+    first = next((i for i, r in enumerate(policy.rules) if r.span.file == path), len(policy.rules))
+    new = tuple(ir.Rule(s, guard.target, guard.pred, 0) for s in guard.sources)
+    rules = (*policy.rules[:first], *new, *policy.rules[first:])
+    return replace(policy, params=policy.params + guard.params, rules=rules)
+
+
+def own_sources(policy: ir.Policy, path: str) -> tuple[str, ...]:
+    """Actions whose every line is in `path`: a guard written there comes first among their lines."""
+    return tuple(a for a in policy.domain.actions if all(r.span.file == path for r in policy.rules_from(a)))
+
+
+__all__ = ["Guard", "find", "groups", "own_sources", "snake", "with_guard"]

@@ -1,0 +1,97 @@
+"""Guard repair and the objective: one named condition for a situation that overrides several actions,
+and no change where the demonstrations give no reason for one."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+from repair_helpers import label, random_states
+
+from idipsc.analysis.size import size_of
+from idipsc.demos.examples import Examples
+from idipsc.pipeline import compile_file
+from idipsc.synth import objective
+from idipsc.synth.idips import Options, repair
+
+HALLWAY = """use socnav;
+param near: m = 3.0 m;
+param far: m = 4.0 m;
+from GoAlone {
+    to Follow when norm(human_pos[0]) < near;
+}
+from Follow {
+    to GoAlone when norm(human_pos[0]) > far;
+}
+from Halt {
+    to GoAlone when true;
+}
+"""
+# The demonstrator: the hallway policy, except that before a closed door ahead it halts (and stays halted).
+DOOR_TRUTH = HALLWAY.replace(
+    "param far: m = 4.0 m;\n",
+    "param far: m = 4.0 m;\nparam wait: m = 2.5 m;\n"
+    "fn door_wait() -> bool = !door_open && norm(door_pos) < wait;\n"
+    "from GoAlone, Follow, Halt {\n    to Halt when door_wait();\n}\n",
+)
+
+
+@cache
+def _demos(text: str, n: int = 1500, seed: int = 3) -> Examples:
+    truth = compile_file("truth.asp", text=text).policy
+    assert truth is not None
+    return label(truth, random_states(n, seed), ["GoAlone", "Follow", "Halt"])
+
+
+def test_a_door_that_overrides_every_action_is_one_guard() -> None:
+    res = repair("policy.asp", HALLWAY, _demos(DOOR_TRUTH), None, Options())
+    kinds = [(c.kind, c.target) for c in res.changes]
+    assert kinds[0] == ("guard", "Halt"), res.changes
+    guard = res.changes[0]
+    assert set(guard.source.split(", ")) == {"GoAlone", "Follow", "Halt"}
+    assert "fn halt_for_door() -> bool = " in res.text
+    # first among each source's lines: the block stands before the file's first `from` block
+    assert res.text.index("to Halt when halt_for_door();") < res.text.index("from GoAlone {")
+    added = size_of(res.text).minus(size_of(HALLWAY))
+    assert added.comparisons <= 2 and added.params <= 2, res.text
+    assert compile_file("policy.asp", text=res.text).ok
+    assert res.after.satisfaction > 0.99
+
+
+def test_a_policy_the_demonstrations_agree_with_is_not_changed() -> None:
+    res = repair("policy.asp", DOOR_TRUTH, _demos(DOOR_TRUTH), None, Options())
+    assert res.text == DOOR_TRUTH and not res.changes
+
+
+def test_one_contradicting_example_changes_nothing() -> None:
+    ex = _demos(HALLWAY)
+    nxt = ex.next.copy()
+    i = int(np.flatnonzero(ex.prev == 0)[0])
+    nxt[i] = 1  # one GoAlone step labelled Halt for no reason any input shows
+    noisy = Examples(ex.domain, ex.inputs, ex.prev, nxt, ex.episode, ex.t, ex.weight, ex.source)
+    res = repair("policy.asp", HALLWAY, noisy, None, Options())
+    assert res.text == HALLWAY, res.diff
+
+
+def test_repairing_twice_changes_nothing_the_second_time() -> None:
+    demos = _demos(DOOR_TRUTH)
+    once = repair("policy.asp", HALLWAY, demos, None, Options()).text
+    twice = repair("policy.asp", once, demos, None, Options())
+    assert twice.text == once, twice.diff
+
+
+def test_a_change_pays_only_on_episodes_it_did_not_see() -> None:
+    episode = np.repeat(np.arange(6), 10)
+    folds = objective.episode_folds(episode)
+    assert len(folds) == objective.FOLDS
+    assert all(len(set(episode[f].tolist()) & set(episode[~f].tolist())) == 0 for f in folds)
+    memorized = np.zeros(60, dtype=np.bool_)
+    memorized[:10] = True  # what one episode alone shows
+
+    def fit(train: np.ndarray):  # type: ignore[no-untyped-def]
+        # a change fitted to the memorized examples it saw in training gains there and nowhere else
+        seen = memorized & train
+        return lambda test: float((seen & test).sum())
+
+    assert objective.held_out_gain(fit, folds) == 0.0
+    assert objective.pays(3.0, 1, switches=20) and not objective.pays(1.5, 1, switches=20)

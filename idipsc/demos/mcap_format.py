@@ -5,11 +5,13 @@ from __future__ import annotations
 import heapq
 import io
 import json
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from mcap.decoder import DecoderFactory as McapDecoderFactory
+from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
 
 from idipsc.demos import fixed
@@ -275,12 +277,29 @@ def read_mcap(path: str | Path, domain: Domain | None = None, *, salvage: bool =
     if reader.pending is None and sc.damage is not None:
         reader.pending = _damage_error(file, sc.damage, reader.read)
     parse_domain = reader.domain
-    cols = concat_columns(parse_domain, reader.parts)
+    cols, numbers = _in_log_time_order(concat_columns(parse_domain, reader.parts), reader.times)
     examples = finish(parse_domain, cols, file, "message", salvage=salvage, notes=notes,
-                      pending=reader.pending)
+                      pending=reader.pending, numbers=numbers)
     if domain is not None:
         return conform(examples, domain, file, salvage=salvage, notes=notes)
     return examples
+
+
+def _in_log_time_order(cols: Columns, times: Sequence[np.ndarray]) -> tuple[Columns, list[int] | None]:
+    """The examples in log-time order, and each one's message number in the file (None: unchanged).
+
+    MCAP lets a writer store messages in any order (log time is what orders them), and readers such as
+    mcap's own present them by log time; ties keep the file's order.
+    """
+    lt = np.concatenate(times) if times else np.zeros(0, dtype=np.uint64)
+    if len(lt) < 2 or bool((lt[1:] >= lt[:-1]).all()):
+        return cols, None
+    order = np.argsort(lt, kind="stable")
+    idx = order.tolist()
+    moved = Columns({n: a[order] for n, a in cols.inputs.items()}, cols.prev[order], cols.next[order],
+                    cols.episode[order], cols.t[order], cols.weight[order], [cols.source[i] for i in idx],
+                    None if cols.extra is None else [cols.extra[i] for i in idx])
+    return moved, [i + 1 for i in idx]
 
 
 def _ready(sc: Scan) -> bool:
@@ -296,6 +315,7 @@ class _Decoder:
         self.file, self.want = file, domain
         self.header: tuple[Domain, Domain | None, fixed.Layout | None, set[int]] | None = None
         self.parts: list[Columns] = []
+        self.times: list[np.ndarray] = []  # each part's log times
         self.pending: InputFileError | None = None
         self.read = 0
 
@@ -319,6 +339,7 @@ class _Decoder:
             hi = min(len(seg), lo + _BATCH)
             cols, bad = _decode_batch(seg, lo, hi, self.read + 1, parse_domain, layout)
             self.parts.append(cols)
+            self.times.append(seg.log_time[lo:lo + len(cols)])
             if bad is not None:
                 number, problem, payload = bad
                 ep, t = _where(payload)
@@ -336,3 +357,22 @@ def _where(payload: bytes) -> tuple[int | None, float | None]:
     except (ValueError, UnicodeDecodeError, RecursionError):
         return None, None
     return where_of(rec)
+
+
+# ---- decoding with the mcap library ---------------------------------------------------------------
+
+def _json_message(data: bytes) -> object:
+    return json.loads(data)
+
+
+class DecoderFactory(McapDecoderFactory):
+    """Decodes the JSON channels idipsc writes (`/idips/demo`, `/idips/scene`, any other `json` channel)
+    for mcap's readers: `make_reader(f, decoder_factories=[DecoderFactory()])`, then each message of
+    `iter_decoded_messages()` comes with its body as Python objects (dicts, lists, numbers, text)."""
+
+    def decoder_for(self, message_encoding: str, schema: Schema | None) -> Callable[[bytes], object] | None:
+        if message_encoding != "json":
+            return None
+        if schema is not None and schema.encoding not in ("jsonschema", ""):
+            return None  # JSON messages described by some other schema language: not ours to claim
+        return _json_message

@@ -85,25 +85,60 @@ def _describe(exc: BaseException) -> str:
     return f"corrupt data ({name}: {exc})" if str(exc) else f"corrupt data ({name})"
 
 
+def _zstd(raw: memoryview, size: int) -> bytes:
+    """A zstd chunk: one frame, or several one after the other (as a streaming compressor writes them)."""
+    import zstandard
+
+    stated = zstandard.frame_content_size(raw)  # of the first frame; -1 when the frame does not say
+    if stated > size:
+        raise Damage("corrupt data: a chunk's zstd frame is larger than the chunk's stated size", 0)
+    if stated == size:  # the usual case, and the fastest: one frame holding the whole chunk
+        return bytes(zstandard.ZstdDecompressor().decompress(raw, max_output_size=size))
+    reader = zstandard.ZstdDecompressor().stream_reader(raw, read_across_frames=True)
+    return _read_at_most(reader.read, size + 1)  # one byte more than declared is enough to know it is wrong
+
+
+def _read_at_most(read: Callable[[int], bytes], limit: int) -> bytes:
+    out = bytearray()
+    while len(out) < limit:
+        part = read(limit - len(out))
+        if not part:
+            break
+        out += part
+    return bytes(out)
+
+
+def _lz4(raw: memoryview, size: int) -> bytes:
+    """An lz4 chunk: one frame or several, each inflated to at most what the chunk still has room for."""
+    import lz4.frame  # type: ignore[import-untyped]
+
+    if lz4.frame.get_frame_info(raw).get("content_size", 0) == size:  # the usual case: one whole frame
+        return bytes(lz4.frame.decompress(raw))
+    out = bytearray()
+    rest = bytes(raw)
+    while rest:
+        stated = lz4.frame.get_frame_info(rest).get("content_size", 0)  # 0: the frame does not say
+        if stated > size - len(out):
+            raise Damage("corrupt data: a chunk's lz4 frames are larger than the chunk's stated size", 0)
+        frame = lz4.frame.LZ4FrameDecompressor()
+        out += frame.decompress(rest, max_length=size + 1 - len(out))
+        if len(out) > size:
+            break  # the size check below names it
+        if not frame.eof:
+            raise Damage("corrupt data: a chunk's lz4 frame is cut short", 0)
+        rest = frame.unused_data
+    return bytes(out)
+
+
 def _inflate(compression: str, raw: memoryview, size: int, crc: int) -> bytes:
-    """A chunk's records; a frame whose stated size disagrees with the chunk's is refused before
-    inflating, so a corrupt size field cannot make the reader allocate gigabytes."""
+    """A chunk's records. Frames are inflated to at most the chunk's stated size, so a corrupt size field
+    cannot make the reader allocate gigabytes."""
     if size > _MAX_CHUNK:
         raise Damage("corrupt data: a chunk claims an impossible uncompressed size", 0)
     if compression == "zstd":
-        import zstandard
-
-        stated = zstandard.frame_content_size(raw)
-        if stated not in (-1, size):
-            raise Damage("corrupt data: a chunk's zstd frame disagrees with its stated size", 0)
-        data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=size)
+        data = _zstd(raw, size)
     elif compression == "lz4":
-        import lz4.frame  # type: ignore[import-untyped]
-
-        stated = lz4.frame.get_frame_info(raw).get("content_size", 0)
-        if stated not in (0, size):
-            raise Damage("corrupt data: a chunk's lz4 frame disagrees with its stated size", 0)
-        data = lz4.frame.decompress(raw)
+        data = _lz4(raw, size)
     elif compression == "":
         data = bytes(raw)
     else:
@@ -112,7 +147,7 @@ def _inflate(compression: str, raw: memoryview, size: int, crc: int) -> bytes:
         raise Damage("corrupt data: a chunk inflates to another size than it declares", 0)
     if crc != 0 and zlib.crc32(data) != crc:
         raise Damage("corrupt data: a chunk fails its CRC check", 0)
-    return bytes(data)
+    return data
 
 
 def _chunk(data: bytes, body: int, end: int) -> tuple[str, memoryview, int, int]:

@@ -22,6 +22,9 @@ from idipsc.domain import SOCNAV, Domain, InputSpec
 # [label]                           # one example per message of the label topic
 # topic = "/idips/action"           # e.g. std_msgs/msg/String
 # field = "data"                    # the action name (default "data")
+# [label.actions]                   # optional: the field holds codes, not names (an int, a bool, text)
+# 0 = "GoAlone"                     # the code as text -> the action name
+# 1 = "Halt"
 # [inputs]
 # robot_vel = { topic = "/odom", field = "twist.twist.linear" }        # an object with x, y -> [x, y]
 # human_pos = { topic = "/humans", fields = ["poses[0].position", "poses[1].position", "poses[2].position"] }
@@ -32,7 +35,7 @@ from idipsc.domain import SOCNAV, Domain, InputSpec
 # at or before that time (labels before an input's first message are dropped, with a warning). `prev` is
 # the label before (the first label's own action: no made-up switch at the start). The bag is one episode;
 # `t` counts seconds from the bag's first message. Messages are decoded with `mcap_ros2`'s DecoderFactory,
-# so no ROS install is needed.
+# so no ROS install is needed. docs/DEMOS.md has the user's version, with a worked example.
 BUILTIN_DOMAINS = {"socnav": SOCNAV}
 _STEP = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)")
 
@@ -55,10 +58,11 @@ class Mapping_:
     domain: str | None
     label: Source
     inputs: dict[str, Source]
+    label_actions: dict[str, str] | None = None  # [label.actions]: the label field's code -> action name
 
 
 def _bad_map(file: str, message: str) -> InputFileError:
-    return input_error(file, message, hint="see the mapping-file example in `idipsc/demos/ros2.py`")
+    return input_error(file, message, hint="see \"ROS 2 bags\" in docs/DEMOS.md for the mapping file")
 
 
 def _source(file: str, where: str, raw: object, default_field: str | None) -> Source:
@@ -91,7 +95,48 @@ def read_mapping(path: str | Path) -> Mapping_:
     if not isinstance(inputs, dict):
         raise _bad_map(file, "[inputs] should be a table of input name -> source")
     return Mapping_(domain, _source(file, "[label]", raw["label"], "data"),
-                    {k: _source(file, f"inputs.{k}", v, None) for k, v in inputs.items()})
+                    {k: _source(file, f"inputs.{k}", v, None) for k, v in inputs.items()},
+                    _label_actions(file, raw["label"]))
+
+
+def _label_actions(file: str, label: object) -> dict[str, str] | None:
+    table = label.get("actions") if isinstance(label, dict) else None
+    if table is None:
+        return None
+    if not isinstance(table, dict) or not table or not all(isinstance(v, str) for v in table.values()):
+        raise _bad_map(file, "[label.actions] should map each code of the label field to an action name, "
+                             'like 0 = "GoAlone"')
+    return dict(table)
+
+
+def _code(v: object) -> str | None:
+    """A label field's value as the text a [label.actions] key holds (ints, bools, text)."""
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return None
+
+
+def _label(mp: Mapping_, msg: object, mfile: str, d: Domain) -> str:
+    """The action a label message names, directly or through [label.actions]."""
+    try:
+        raw = _get(msg, mp.label.fields[0])
+    except (AttributeError, IndexError, TypeError):
+        raise Problem(f"the label message has no field {mp.label.fields[0]}",
+                      f"check [label] in {mfile}") from None
+    if mp.label_actions is None:
+        if not isinstance(raw, str) or raw not in d.actions:
+            raise Problem(f"label {raw!r} is not an action of domain {d.name!r}",
+                          f"its actions are {', '.join(d.actions)}; a field of codes needs [label.actions]")
+        return raw
+    code = _code(raw)
+    if code is None or code not in mp.label_actions:
+        raise Problem(f"label {raw!r} has no entry in [label.actions]",
+                      f"its entries: {', '.join(sorted(mp.label_actions))} (in {mfile})")
+    return mp.label_actions[code]
 
 
 def _get(msg: object, path: str) -> object:
@@ -137,18 +182,25 @@ def _value(spec: InputSpec, src: Source, msg: object, where: str) -> object:
     return check_value(spec, parts if len(src.fields) > 1 else parts[0])
 
 
+def _check_fit(mp: Mapping_, d: Domain, mfile: str) -> None:
+    """Every input of the domain has a source, and every name the mapping uses is the domain's."""
+    missing = [s.name for s in d.inputs if s.name not in mp.inputs]
+    unknown = [k for k in mp.inputs if d.input(k) is None]
+    actions = sorted({a for a in (mp.label_actions or {}).values() if a not in d.actions})
+    if missing or unknown or actions:
+        raise _bad_map(mfile, "the mapping does not fit domain " + repr(d.name) + ": " + "; ".join(
+            ([f"no source for {', '.join(missing)}"] if missing else [])
+            + ([f"{', '.join(unknown)} not in the domain"] if unknown else [])
+            + ([f"[label.actions] names {', '.join(actions)}, not actions of the domain"] if actions else [])))
+
+
 def read_ros2(path: str | Path, mapping: str | Path, domain: Domain | None = None, *, salvage: bool = False,
               notes: list[Diagnostic] | None = None) -> Examples:
     """Demonstrations from a ROS 2 bag, through the mapping file `mapping`."""
     file, mfile = str(path), str(mapping)
     mp = read_mapping(mapping)
     d = _domain(mp, domain, mfile)
-    missing = [s.name for s in d.inputs if s.name not in mp.inputs]
-    unknown = [k for k in mp.inputs if d.input(k) is None]
-    if missing or unknown:
-        raise _bad_map(mfile, "the mapping does not fit domain " + repr(d.name) + ": " + "; ".join(
-            ([f"no source for {', '.join(missing)}"] if missing else [])
-            + ([f"{', '.join(unknown)} not in the domain"] if unknown else [])))
+    _check_fit(mp, d, mfile)
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
@@ -203,14 +255,7 @@ def _align(file: str, mfile: str, mp: Mapping_, d: Domain,
     pending = damage
     for k, (tl, msg) in enumerate(zip(ltimes.tolist(), lmsgs, strict=True)):
         try:
-            try:
-                name = _get(msg, mp.label.fields[0])
-            except (AttributeError, IndexError, TypeError):
-                raise Problem(f"the label message has no field {mp.label.fields[0]}",
-                              f"check [label] in {mfile}") from None
-            if not isinstance(name, str) or name not in index:
-                raise Problem(f"label {name!r} is not an action of domain {d.name!r}",
-                              f"its actions are {', '.join(d.actions)}")
+            name = _label(mp, msg, mfile, d)
             state: dict[str, object] = {}
             for spec in d.inputs:
                 src = mp.inputs[spec.name]

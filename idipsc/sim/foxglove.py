@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Sequence
+from importlib import resources
 
 from idipsc.demos.mcap_format import ExtraChannel
 from idipsc.sim.scenarios import LENGTH
@@ -27,132 +29,22 @@ _DOOR = (0.55, 0.35, 0.15)
 _GOAL = (0.20, 0.70, 0.30)
 
 
-# -- the schema: the parts of Foxglove's published foxglove.SceneUpdate jsonschema these messages use, with
-# its titles and field names (Foxglove recognizes the schema by name; its fields are all optional).
-def _num() -> dict[str, object]:
-    return {"type": "number"}
-
-
-def _obj(title: str, props: dict[str, object]) -> dict[str, object]:
-    return {"title": title, "type": "object", "properties": props}
-
-
-def _arr(items: dict[str, object]) -> dict[str, object]:
-    return {"type": "array", "items": items}
-
-
-def _time(title: str) -> dict[str, object]:
-    return {
-        "type": "object",
-        "title": title,
-        "properties": {
-            "sec": {"type": "integer", "minimum": 0},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-        },
-    }
+# -- the schema: Foxglove's official file, shipped in the package (idipsc/_schemas/foxglove, MIT). Its
+# every property is required, so the messages below carry every field, empty lists included.
+def scene_schema_text() -> str:
+    """The official `foxglove.SceneUpdate` JSON schema, as Foxglove publishes it."""
+    return (resources.files("idipsc") / "_schemas" / "foxglove" / "SceneUpdate.json").read_text(encoding="utf-8")
 
 
 def scene_schema() -> dict[str, object]:
-    vec3 = _obj("foxglove.Vector3", {"x": _num(), "y": _num(), "z": _num()})
-    point = _obj("foxglove.Point3", {"x": _num(), "y": _num(), "z": _num()})
-    quat = _obj("foxglove.Quaternion", {"x": _num(), "y": _num(), "z": _num(), "w": _num()})
-    pose = _obj("foxglove.Pose", {"position": vec3, "orientation": quat})
-    color = _obj("foxglove.Color", {"r": _num(), "g": _num(), "b": _num(), "a": _num()})
-    line_type = {
-        "title": "foxglove.LineType",
-        "oneOf": [
-            {"title": "LINE_STRIP", "const": 0},
-            {"title": "LINE_LOOP", "const": 1},
-            {"title": "LINE_LIST", "const": 2},
-        ],
-    }
-    entity = _obj(
-        "foxglove.SceneEntity",
-        {
-            "timestamp": _time("time"),
-            "frame_id": {"type": "string"},
-            "id": {"type": "string"},
-            "lifetime": {
-                "type": "object",
-                "title": "duration",
-                "properties": {
-                    "sec": {"type": "integer"},
-                    "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-                },
-            },
-            "frame_locked": {"type": "boolean"},
-            "metadata": _arr(_obj("foxglove.KeyValuePair", {"key": {"type": "string"}, "value": {"type": "string"}})),
-            "arrows": _arr(
-                _obj(
-                    "foxglove.ArrowPrimitive",
-                    {
-                        "pose": pose,
-                        "shaft_length": _num(),
-                        "shaft_diameter": _num(),
-                        "head_length": _num(),
-                        "head_diameter": _num(),
-                        "color": color,
-                    },
-                )
-            ),
-            "cubes": _arr(_obj("foxglove.CubePrimitive", {"pose": pose, "size": vec3, "color": color})),
-            "cylinders": _arr(
-                _obj(
-                    "foxglove.CylinderPrimitive",
-                    {"pose": pose, "size": vec3, "bottom_scale": _num(), "top_scale": _num(), "color": color},
-                )
-            ),
-            "lines": _arr(
-                _obj(
-                    "foxglove.LinePrimitive",
-                    {
-                        "type": line_type,
-                        "pose": pose,
-                        "thickness": _num(),
-                        "scale_invariant": {"type": "boolean"},
-                        "points": _arr(point),
-                        "color": color,
-                        "colors": _arr(color),
-                        "indices": _arr({"type": "integer", "minimum": 0}),
-                    },
-                )
-            ),
-            "texts": _arr(
-                _obj(
-                    "foxglove.TextPrimitive",
-                    {
-                        "pose": pose,
-                        "billboard": {"type": "boolean"},
-                        "font_size": _num(),
-                        "scale_invariant": {"type": "boolean"},
-                        "color": color,
-                        "text": {"type": "string"},
-                    },
-                )
-            ),
-        },
-    )
-    deletion = _obj(
-        "foxglove.SceneEntityDeletion",
-        {
-            "timestamp": _time("time"),
-            "type": {
-                "title": "foxglove.SceneEntityDeletionType",
-                "oneOf": [{"title": "MATCHING_ID", "const": 0}, {"title": "ALL", "const": 1}],
-            },
-            "id": {"type": "string"},
-        },
-    )
-    return {
-        "title": SCHEMA_NAME,
-        "description": "An update to the entities displayed in a 3D scene",
-        "type": "object",
-        "properties": {"deletions": _arr(deletion), "entities": _arr(entity)},
-    }
+    schema: dict[str, object] = json.loads(scene_schema_text())
+    return schema
 
 
+@functools.cache
 def scene_schema_bytes() -> bytes:
-    return json.dumps(scene_schema(), sort_keys=True, separators=(",", ":")).encode("utf-8")
+    """The schema as stored in the file: the same JSON document without its indentation (half the size)."""
+    return json.dumps(scene_schema(), separators=(",", ":"), ensure_ascii=False).encode("utf-8")
 
 
 # -- messages -----------------------------------------------------------------------------------------
@@ -186,24 +78,45 @@ def _disc(x: float, y: float, radius: float, height: float, rgb: tuple[float, fl
     }
 
 
-def _entity(eid: str, t: float, **prims: object) -> dict[str, object]:
-    return {"timestamp": _stamp(t), "frame_id": FRAME_ID, "id": eid, "frame_locked": False, **prims}
+# A SceneEntity's primitive lists, all of them required by the schema (empty when an entity has none).
+PRIMITIVES = ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models")
+_STILL = {"sec": 0, "nsec": 0}  # lifetime 0: shown until the next update replaces the entity
 
 
-def scene_update(frame: Frame, t: float) -> dict[str, object]:
-    """One SceneUpdate: the hallway (walls, door while closed, goal), the humans, and the robot coloured
-    by the action it executes, with a heading arrow and the action's name."""
+def _entity(
+    eid: str, t: float, *, metadata: Sequence[tuple[str, str]] = (), **prims: list[dict[str, object]]
+) -> dict[str, object]:
+    unknown = set(prims) - set(PRIMITIVES)
+    if unknown:
+        raise ValueError(f"not SceneEntity primitives: {', '.join(sorted(unknown))}")
+    return {
+        "timestamp": _stamp(t),
+        "frame_id": FRAME_ID,
+        "id": eid,
+        "lifetime": dict(_STILL),
+        "frame_locked": False,
+        "metadata": [{"key": k, "value": v} for k, v in metadata],
+        **{name: prims.get(name, []) for name in PRIMITIVES},
+    }
+
+
+def _walls() -> dict[str, object]:
     h = HALF_WIDTH
-    walls = {
-        "type": 2,
+    return {
+        "type": 2,  # LINE_LIST: the two walls as two segments
         "pose": _pose(0.0, 0.0),
         "thickness": 0.08,
         "scale_invariant": False,
         "points": [{"x": x, "y": y, "z": 0.0} for x, y in ((0.0, -h), (LENGTH, -h), (0.0, h), (LENGTH, h))],
         "color": _color(_WALL),
+        "colors": [],  # empty: every point takes `color`
+        "indices": [],  # empty: the points in order
     }
-    hall: dict[str, object] = {"lines": [walls]}
-    cubes = [
+
+
+def _hallway(frame: Frame, t: float) -> dict[str, object]:
+    """The walls, the goal and the door (faded once open)."""
+    cubes: list[dict[str, object]] = [
         {
             "pose": _pose(frame.goal[0], frame.goal[1], 0.01),
             "size": {"x": 0.3, "y": 0.3, "z": 0.02},
@@ -214,42 +127,47 @@ def scene_update(frame: Frame, t: float) -> dict[str, object]:
         cubes.append(
             {
                 "pose": _pose(frame.door_x, 0.0, 0.5),
-                "size": {"x": 0.1, "y": 2 * h, "z": 1.0},
+                "size": {"x": 0.1, "y": 2 * HALF_WIDTH, "z": 1.0},
                 "color": _color(_DOOR, 1.0 if frame.door_closed else 0.15),
             }
         )
-    hall["cubes"] = cubes
+    return _entity("hallway", t, lines=[_walls()], cubes=cubes)
+
+
+def _robot(frame: Frame, t: float) -> dict[str, object]:
+    """The robot coloured by the action it executes, with a heading arrow and the action's name."""
     color = ACTION_COLORS.get(frame.action, _HUMAN)
     rx, ry = frame.robot
-    robot = {
-        "cylinders": [_disc(rx, ry, ROBOT_RADIUS, 0.5, color)],
-        "arrows": [
-            {
-                "pose": _pose(rx, ry, 0.55, frame.heading),
-                "shaft_length": 0.5,
-                "shaft_diameter": 0.06,
-                "head_length": 0.2,
-                "head_diameter": 0.15,
-                "color": _color(color),
-            }
-        ],
-        "texts": [
-            {
-                "pose": _pose(rx, ry, 1.0),
-                "billboard": True,
-                "font_size": 14.0,
-                "scale_invariant": True,
-                "color": _color(color),
-                "text": frame.action,
-            }
-        ],
-        "metadata": [{"key": "action", "value": frame.action}],
+    arrow: dict[str, object] = {
+        "pose": _pose(rx, ry, 0.55, frame.heading),
+        "shaft_length": 0.5,
+        "shaft_diameter": 0.06,
+        "head_length": 0.2,
+        "head_diameter": 0.15,
+        "color": _color(color),
     }
-    humans = {"cylinders": [_disc(x, y, HUMAN_RADIUS, 1.7, _HUMAN) for x, y in frame.humans]}
-    return {
-        "deletions": [],
-        "entities": [_entity("hallway", t, **hall), _entity("humans", t, **humans), _entity("robot", t, **robot)],
+    text: dict[str, object] = {
+        "pose": _pose(rx, ry, 1.0),
+        "billboard": True,
+        "font_size": 14.0,
+        "scale_invariant": True,
+        "color": _color(color),
+        "text": frame.action,
     }
+    return _entity(
+        "robot",
+        t,
+        metadata=[("action", frame.action)],
+        cylinders=[_disc(rx, ry, ROBOT_RADIUS, 0.5, color)],
+        arrows=[arrow],
+        texts=[text],
+    )
+
+
+def scene_update(frame: Frame, t: float) -> dict[str, object]:
+    """One SceneUpdate: the hallway, the humans, and the robot; every field of the schema is present."""
+    humans = _entity("humans", t, cylinders=[_disc(x, y, HUMAN_RADIUS, 1.7, _HUMAN) for x, y in frame.humans])
+    return {"deletions": [], "entities": [_hallway(frame, t), humans, _robot(frame, t)]}
 
 
 def scene_update_bytes(frame: Frame, t: float) -> bytes:

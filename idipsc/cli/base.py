@@ -5,6 +5,8 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib
+import json
+import math
 import os
 import sys
 import tempfile
@@ -24,6 +26,7 @@ EXIT_USAGE = 2
 EXIT_BAD_INPUT = 3
 EXIT_NO_SOLUTION = 4
 EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -51,8 +54,82 @@ def main() -> None:
     """idipsc: compile, check, synthesize and repair robot action selection policies (.asp)."""
 
 
+# The key of a run's JSON document in the click context's `meta` (shared by the whole context chain).
+_DOCUMENT = "idipsc.document"
+
+
+def command_name(ctx: click.Context) -> str:
+    """The command as typed after `idipsc`: `check`, `demos info`."""
+    names: list[str] = []
+    while ctx.parent is not None:
+        names.append(ctx.info_name or "")
+        ctx = ctx.parent
+    return " ".join(reversed(names))
+
+
+def open_document(**fields: Any) -> dict[str, Any]:
+    """Start the one JSON document a `--format json` run prints on stdout (docs/JSON.md).
+
+    `fields` are the command's own keys at their empty values, so that a run that fails half-way still has
+    every key; the command fills them in. `guarded` prints the document when the command ends, whatever
+    the exit status but a usage error (2, which prints no document), with the envelope keys set.
+    """
+    ctx = click.get_current_context()
+    doc: dict[str, Any] = {"command": command_name(ctx), "ok": True, "exit_code": EXIT_OK, "diagnostics": [],
+                           "error": None, **fields}
+    ctx.meta[_DOCUMENT] = doc
+    return doc
+
+
+def current_document() -> dict[str, Any] | None:
+    """The document of the running command, if it is in JSON mode."""
+    ctx = click.get_current_context(silent=True)
+    doc = None if ctx is None else ctx.meta.get(_DOCUMENT)
+    return doc if isinstance(doc, dict) else None
+
+
+def diagnostic_json(d: Diagnostic) -> dict[str, Any]:
+    """A diagnostic as the object its JSON line on stderr holds."""
+    out: dict[str, Any] = json.loads(to_json(d))
+    return out
+
+
+def _finite(value: Any) -> Any:
+    """`value` with every NaN or infinity as null: JSON has neither, and strict parsers refuse them."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+def _plain(value: object) -> object:
+    """A value `json` does not know (numpy scalars and arrays, paths) in a form it does."""
+    for attr in ("tolist", "item"):
+        convert = getattr(value, attr, None)
+        if callable(convert):
+            return _finite(convert())
+    return str(value)
+
+
+def _print_document(code: int, error: str | None = None) -> None:
+    """Print the open document, once, as the run ends with `code`."""
+    ctx = click.get_current_context(silent=True)
+    doc = current_document()
+    if ctx is None or doc is None:
+        return
+    del ctx.meta[_DOCUMENT]
+    doc["exit_code"], doc["ok"] = code, code == EXIT_OK
+    if error is not None and doc["error"] is None:
+        doc["error"] = error
+    with contextlib.suppress(BrokenPipeError):  # the reader left: nothing to tell it
+        click.echo(json.dumps(_finite(doc), sort_keys=True, allow_nan=False, default=_plain))
+
+
 class Reporter:
-    """Where diagnostics go: stderr, as text with carets or as JSON lines."""
+    """Where diagnostics go: stderr, as text with carets or as JSON lines; and into the run's document."""
 
     def __init__(self, fmt: str = "text") -> None:
         self.fmt = fmt
@@ -62,47 +139,75 @@ class Reporter:
         self.sources[path] = text
 
     def emit(self, diags: list[Diagnostic]) -> None:
+        doc = current_document()
         for d in diags:
-            if self.fmt == "json":
+            if self.fmt == "json" or doc is not None:
                 click.echo(to_json(d), err=True)
             else:
                 click.echo(render(d, self.sources), err=True)
+            if doc is not None:
+                doc["diagnostics"].append(diagnostic_json(d))
+
+
+def _exit_code(exc: SystemExit) -> int:
+    code = exc.code
+    return EXIT_OK if code is None else code if isinstance(code, int) else EXIT_DIAGNOSTICS
+
+
+def _run_body(fn: Callable[P, R], *args: P.args, **kwargs: P.kwargs) -> R:
+    """The command body: user errors become diagnostics and their exit code; a bug becomes exit 70."""
+    try:
+        return fn(*args, **kwargs)
+    except IdipscError as exc:
+        reporter = Reporter()
+        for d in exc.diagnostics:
+            if d.span is not None and d.span.file not in reporter.sources:
+                with contextlib.suppress(OSError, UnicodeDecodeError):  # no caret line, still the message
+                    reporter.add_source(d.span.file, Path(d.span.file).read_text(encoding="utf-8"))
+        reporter.emit(exc.diagnostics)
+        sys.exit(exc.exit_code)
+    except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):
+        raise
+    except BrokenPipeError:  # `idipsc … | head`: the reader left; that is not an error
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(EXIT_OK)
+    except KeyboardInterrupt:
+        click.echo("idipsc: interrupted", err=True)
+        _print_document(EXIT_INTERRUPTED, "interrupted")
+        sys.exit(EXIT_INTERRUPTED)
+    except Exception:  # a bug in idipsc: say so, keep the details for the report, never a bare traceback
+        with tempfile.NamedTemporaryFile("w", prefix="idipsc-crash-", suffix=".txt", delete=False) as f:
+            traceback.print_exc(file=f)
+        message = (f"idipsc: internal error (this is a bug in idipsc, not in your input).\n"
+                   f"Please report it with the details saved in {f.name}")
+        click.echo(message, err=True)
+        _print_document(EXIT_INTERNAL, message)
+        sys.exit(EXIT_INTERNAL)
 
 
 def guarded(fn: Callable[P, R]) -> Callable[P, R]:
-    """Run a command body: user errors become diagnostics and their exit code; a bug becomes exit 70."""
+    """Run a command body (see `_run_body`), then print its JSON document if it opened one."""
 
     @functools.wraps(fn)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
-            return fn(*args, **kwargs)
-        except IdipscError as exc:
-            reporter = Reporter()
-            for d in exc.diagnostics:
-                if d.span is not None and d.span.file not in reporter.sources:
-                    with contextlib.suppress(OSError, UnicodeDecodeError):  # no caret line, still the message
-                        reporter.add_source(d.span.file, Path(d.span.file).read_text(encoding="utf-8"))
-            reporter.emit(exc.diagnostics)
-            sys.exit(exc.exit_code)
-        except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):
+            out = _run_body(fn, *args, **kwargs)
+        except click.UsageError:
+            raise  # the command line is wrong: the usage message on stderr, no document
+        except click.ClickException as exc:
+            _print_document(exc.exit_code, exc.format_message())
             raise
-        except BrokenPipeError:  # `idipsc … | head`: the reader left; that is not an error
-            with contextlib.suppress(OSError):
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            sys.exit(EXIT_OK)
-        except KeyboardInterrupt:
-            click.echo("idipsc: interrupted", err=True)
-            sys.exit(130)
-        except Exception:  # a bug in idipsc: say so, keep the details for the report, never a bare traceback
-            with tempfile.NamedTemporaryFile("w", prefix="idipsc-crash-", suffix=".txt", delete=False) as f:
-                traceback.print_exc(file=f)
-            click.echo(
-                f"idipsc: internal error (this is a bug in idipsc, not in your input).\n"
-                f"Please report it with the details saved in {f.name}",
-                err=True,
-            )
-            sys.exit(EXIT_INTERNAL)
+        except click.exceptions.Exit as exc:
+            _print_document(exc.exit_code)
+            raise
+        except SystemExit as exc:
+            _print_document(_exit_code(exc))
+            raise
+        _print_document(EXIT_OK)
+        return out
 
     return wrapper
 
-__all__ = ["Reporter", "guarded", "main", "write_atomic"]
+__all__ = ["Reporter", "command_name", "current_document", "diagnostic_json", "guarded", "main", "open_document",
+           "write_atomic"]

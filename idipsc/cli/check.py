@@ -1,16 +1,16 @@
 """`idipsc check FILE...`: parse, resolve and check policies, report diagnostics and a summary, score demos.
 
 Demonstration files given after the policies (`.mcap`, `.jsonl`, `.json`) are scored by
-`idipsc.cli.check_demos.score(policy, compilation, demo_paths, options) -> int | None`, where `options` is
-the dict of this command's parameters (click's `ctx.params`, including the options that module exports as
-`demo_score_options`) and the result is the exit code (None meaning 0).
+`idipsc.cli.check_demos.score(policy, compilation, demo_paths, options, into=None) -> int | None`, where
+`options` is the dict of this command's parameters (click's `ctx.params`, including the options that module
+exports as `demo_score_options`), `into` the policy's entry of the JSON document (in JSON mode, where the
+report goes instead of stdout) and the result is the exit code (None meaning 0).
 """
 
 from __future__ import annotations
 
 import importlib
 import importlib.util
-import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 import click
 
 from idipsc import ast
-from idipsc.cli.base import EXIT_DIAGNOSTICS, EXIT_OK, Reporter, guarded, main
+from idipsc.cli.base import EXIT_DIAGNOSTICS, EXIT_OK, Reporter, diagnostic_json, guarded, main, open_document
 from idipsc.diagnostics import Diagnostic, Severity, error
 from idipsc.ir_print import format_policy
 from idipsc.pipeline import STAGES, Compilation, compile_file
@@ -159,13 +159,44 @@ def _split_files(files: Sequence[Path]) -> tuple[list[Path], list[Path]]:
     return policies, demos
 
 
+def _not_utf8_summary(path: Path) -> dict[str, Any]:
+    return {"file": str(path), "ok": False, "errors": 1, "warnings": 0, "domain": None, "actions": 0,
+            "inputs": 0, "params": 0, "rules": None, "holes": None}
+
+
+def _check_one(path: Path, reporter: Reporter, dump_after: str | None
+               ) -> tuple[dict[str, Any], Compilation | None, str | None]:
+    """Check one policy file: its summary (with its diagnostics), its compilation, and the dump asked for."""
+    text, bad = read_program(path)
+    if bad is not None:
+        reporter.add_source(str(path), path.read_bytes().decode("utf-8", errors="replace"))
+        reporter.emit([bad])
+        return {**_not_utf8_summary(path), "diagnostics": [diagnostic_json(bad)]}, None, None
+    comp = compile_file(path, text)
+    reporter.sources.update(comp.sources)
+    reporter.emit(comp.diagnostics)
+    summary = {**summarize(comp), "diagnostics": [diagnostic_json(d) for d in comp.diagnostics]}
+    return summary, comp, _dump(comp, dump_after) if dump_after else None
+
+
+def _score_all(ctx: click.Context, compiled: Sequence[tuple[dict[str, Any], Compilation]],
+               demos: list[Path], json_mode: bool) -> None:
+    """Score every policy on the demonstrations; the first failing score ends the run with its code."""
+    score = importlib.import_module(_DEMOS_MODULE).score  # the demo readers are heavy: only when scoring
+    for summary, comp in compiled:
+        assert comp.policy is not None
+        code = score(comp.policy, comp, demos, dict(ctx.params), into=summary if json_mode else None)
+        if code:
+            ctx.exit(int(code))
+
+
 @main.command("check")
 @_with_demo_options
 @click.argument("files", nargs=-1, required=True,
                 type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path))
 @click.option("--format", "format", type=click.Choice(["text", "json"]), default="text", show_default=True,
               help="text: diagnostics with carets and a summary line per file; json: diagnostics as JSON "
-                   "lines on stderr, one summary object on stdout (then one per scored policy)")
+                   "lines on stderr and one document on stdout (docs/JSON.md)")
 @click.option("--dump-after", type=click.Choice(STAGES), default=None,
               help="print the program after this stage: the formatted AST (parse), the symbol table "
                    "(resolve) or the typed IR (lower)")
@@ -175,49 +206,33 @@ def check(ctx: click.Context, /, files: tuple[Path, ...], format: str, dump_afte
           **_demo_options: Any) -> None:
     """Check .asp policies (and score them on demonstration files given after them).
 
-    Exit status: 0 when every policy checks (warnings allowed), 1 on any error.
+    Exit status: 0 when every policy checks (warnings allowed), 1 on any error, 3 when a demonstration
+    file cannot be read or is of another domain, 4 below --fail-under.
     """
     policies, demos = _split_files(files)
     if demos and not _scorer_available():
         raise click.UsageError("scoring demonstrations is not available in this installation")
+    json_mode = format == "json"
+    doc = open_document(files=[]) if json_mode else None
     reporter = Reporter(format)
     summaries: list[dict[str, Any]] = []
-    compiled: list[Compilation] = []
+    compiled: list[tuple[dict[str, Any], Compilation]] = []
     for path in policies:
-        text, bad = read_program(path)
-        dump: str | None = None
-        if bad is not None:
-            reporter.add_source(str(path), path.read_bytes().decode("utf-8", errors="replace"))
-            reporter.emit([bad])
-            summary: dict[str, Any] = {"file": str(path), "ok": False, "errors": 1, "warnings": 0, "domain": None,
-                                       "actions": 0, "inputs": 0, "params": 0, "rules": None, "holes": None}
-        else:
-            comp = compile_file(path, text)
-            reporter.sources.update(comp.sources)
-            reporter.emit(comp.diagnostics)
-            summary = summarize(comp)
-            dump = _dump(comp, dump_after) if dump_after else None
-            compiled.append(comp)
-        if format == "json":
-            if dump_after:
-                summary["dump"] = dump
+        summary, comp, dump = _check_one(path, reporter, dump_after)
+        if doc is not None:
+            summary.update({"demos": None, **({"dump": dump} if dump_after else {})})
+            doc["files"].append(summary)
         else:
             if dump is not None:
                 click.echo(dump, nl=False)
             click.echo(summary_line(summary))
         summaries.append(summary)
-    ok = all(s["ok"] for s in summaries)
-    if format == "json":
-        click.echo(json.dumps({"ok": ok, "files": summaries}, sort_keys=True))
-    if not ok:
+        if comp is not None:
+            compiled.append((summary, comp))
+    if not all(s["ok"] for s in summaries):
         ctx.exit(EXIT_DIAGNOSTICS)
     if demos:
-        score = importlib.import_module(_DEMOS_MODULE).score  # the demo readers are heavy: only when scoring
-        for comp in compiled:
-            assert comp.policy is not None
-            code = score(comp.policy, comp, demos, dict(ctx.params))
-            if code:
-                ctx.exit(int(code))
+        _score_all(ctx, compiled, demos, json_mode)
     ctx.exit(EXIT_OK)
 
 

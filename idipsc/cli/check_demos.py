@@ -7,7 +7,6 @@ satisfaction is below S. Faulty predicates are marked in the report, never an ex
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -51,7 +50,8 @@ def demo_score_options(f: F) -> F:
 
 def _load(paths: Sequence[Path], policy: ir.Policy, options: dict[str, Any],
           notes: list[Diagnostic]) -> Examples:
-    return load_many(list(paths), policy.domain, notes=notes, **load_kwargs(options))
+    # expected_by: a file of another domain than the policy's is an error, not silently relabelled
+    return load_many(list(paths), policy.domain, notes=notes, expected_by=policy.path, **load_kwargs(options))
 
 
 def _source_text(rule: ir.Rule, sources: dict[str, str]) -> str:
@@ -131,12 +131,20 @@ def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
     return "\n".join(out)
 
 
-def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path],
-          options: dict[str, Any]) -> int:
-    """Load the demonstrations against the policy's domain, localize faults, print the report.
+def report_json(loc: Localization, parts: Sequence[PartScore], policy: ir.Policy,
+                demos: Sequence[Path]) -> dict[str, Any]:
+    """The report as the `demos` entry of a policy in `check`'s JSON document (docs/JSON.md)."""
+    return {"files": [str(p) for p in demos], **loc.to_json(),
+            "parts": [{"line": policy.rules[p.rule_index].line, **p.to_json()} for p in parts]}
 
-    Returns the exit code (see the module docstring). Unreadable demonstrations raise InputFileError,
-    which the calling command turns into a diagnostic and exit 3.
+
+def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path],
+          options: dict[str, Any], into: dict[str, Any] | None = None) -> int:
+    """Load the demonstrations against the policy's domain, localize faults, print the report, or with
+    `into` (the policy's entry of the JSON document) store it there as `demos`.
+
+    Returns the exit code (see the module docstring). Unreadable demonstrations, or demonstrations of
+    another domain, raise InputFileError, which the calling command turns into a diagnostic and exit 3.
     """
     lowered = compilation.lowered
     if lowered is not None and (lowered.pred_holes or lowered.param_holes):
@@ -150,10 +158,8 @@ def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path
                    tolerance=int(options.get("tolerance", 3)),
                    leniency=int(options.get("leniency", REPAIR_LENIENCY)))
     parts = part_scores(policy, examples, loc)
-    if fmt == "json":
-        body = {"policy": compilation.path, "demos": [str(p) for p in demo_paths], **loc.to_json(),
-                "parts": [{"line": policy.rules[p.rule_index].line, **p.to_json()} for p in parts]}
-        click.echo(json.dumps(body))
+    if into is not None:
+        into["demos"] = report_json(loc, parts, policy, demo_paths)
     else:
         click.echo(format_report(loc, policy, compilation.sources, demo_paths, parts))
     fail_under = options.get("fail_under")
@@ -162,4 +168,4 @@ def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path
     return EXIT_OK
 
 
-__all__ = ["demo_score_options", "format_report", "score"]
+__all__ = ["demo_score_options", "format_report", "report_json", "score"]

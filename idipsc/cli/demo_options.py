@@ -101,9 +101,13 @@ def load_kwargs(options: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def read_demos(paths: Sequence[str | Path], domain: Domain | None, opts: DemoOptions,
-               reporter: Reporter | None = None) -> Examples:
-    """Load demonstrations as the options say; warnings (e.g. "kept 812 examples") go to stderr."""
+               reporter: Reporter | None = None, expected_by: str | None = None) -> Examples:
+    """Load demonstrations as the options say; warnings (e.g. "kept 812 examples") go to stderr.
+
+    `expected_by` names the policy (or domain) `domain` comes from: then a file of another domain is an
+    error (exit 3), where without it inputs and actions are only matched by name (`demos convert`).
+    """
     notes: list[Diagnostic] = []
-    ex = load_many(list(paths), domain, notes=notes, **load_kwargs({"demo_opts": opts}))
+    ex = load_many(list(paths), domain, notes=notes, expected_by=expected_by, **load_kwargs({"demo_opts": opts}))
     (reporter or Reporter()).emit(notes)
     return ex

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 
-from idipsc.cli.base import guarded, main
+from idipsc.cli.base import Reporter, guarded, main, open_document
 from idipsc.cli.demo_options import DemoOptions, demo_options, domain_option, read_demos, resolve_domain
 from idipsc.demos.info import DemoInfo, demo_info
 from idipsc.demos.load import DEMO_EXTENSIONS, save_demos
@@ -48,16 +47,20 @@ def _text(info: DemoInfo) -> str:
 @click.argument("files", nargs=-1, required=True)
 @domain_option
 @demo_options
-@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True)
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True,
+              help="json: one document on stdout (docs/JSON.md), diagnostics as JSON lines on stderr")
 @guarded
 def info_cmd(files: tuple[str, ...], domain_spec: str | None, demo_opts: DemoOptions, fmt: str) -> None:
     """Examples, episodes, the transitions table (a1 -> a2 counts), sources and time span of each FILE."""
+    doc = open_document(files=[]) if fmt == "json" else None
     domain = resolve_domain(domain_spec)
-    infos = [demo_info(read_demos([f], domain, demo_opts), [f]) for f in files]
-    if fmt == "json":
-        click.echo(json.dumps([i.to_json() for i in infos], indent=2))
-    else:
-        click.echo("\n".join(_text(i) for i in infos))
+    reporter = Reporter(fmt)
+    for f in files:
+        info = demo_info(read_demos([f], domain, demo_opts, reporter), [f])
+        if doc is not None:
+            doc["files"].append(info.to_json())  # file by file: a later bad file keeps the earlier ones
+        else:
+            click.echo(_text(info))
 
 
 @demos.command("convert")

@@ -185,8 +185,8 @@ def repair_cmd(
         raise ProgramError([d for d in comp.diagnostics if d.is_error] or [error("syntax", "no program", None)])
     domain = comp.policy.domain
     reporter = Reporter()
-    examples = read_demos(list(demos), domain, demo_opts, reporter)
-    kept = read_demos(list(keep), domain, demo_opts, reporter) if keep else None
+    examples = read_demos(list(demos), domain, demo_opts, reporter, expected_by=policy)
+    kept = read_demos(list(keep), domain, demo_opts, reporter, expected_by=policy) if keep else None
     spec = load_feature_spec(features) if features else None
     opts = Options(
         min_score=min_score,

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import click
 
-from idipsc.cli.base import guarded, main
+from idipsc.cli.base import guarded, main, open_document
 from idipsc.sim.oracles import ORACLES
 from idipsc.sim.scenarios import KINDS, TIME_LIMIT, Kind
 
@@ -42,7 +41,8 @@ def _output_kind(path: str, allowed: tuple[str, ...], what: str) -> str:
               help="write every step as demonstrations (.mcap with a Foxglove scene channel, or .jsonl)")
 @click.option("--render", "render_path", type=click.Path(dir_okay=False), default=None,
               help="draw the first trial: .gif animates it, .png shows the whole path")
-@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True)
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True,
+              help="json: one document on stdout, every trial and the summary (docs/JSON.md)")
 @guarded
 def sim(
     policy: str,
@@ -62,6 +62,8 @@ def sim(
     from idipsc.sim.metrics import summarize
     from idipsc.sim.runner import PolicyError, load_policy, run_trials
 
+    doc = (open_document(policy=policy, scenario=scenario, seed=seed, trials=[], summary=None)
+           if fmt == "json" else None)
     if record_path:
         _output_kind(record_path, (".mcap", ".jsonl"), "--record")
     if render_path:
@@ -85,10 +87,13 @@ def sim(
     except PolicyError as exc:  # it loaded, but answered something that is not an action
         raise click.ClickException(f"{policy}: {exc}") from exc
     results = [t.result for t in done]
-    for r in results:
-        click.echo(json.dumps(r.to_dict(), sort_keys=True) if fmt == "json" else r.line())
     summary = summarize(results)
-    click.echo(json.dumps({"summary": summary.to_dict()}, sort_keys=True) if fmt == "json" else summary.line())
+    if doc is not None:
+        doc.update(trials=[r.to_dict() for r in results], summary=summary.to_dict())
+    else:
+        for r in results:
+            click.echo(r.line())
+        click.echo(summary.line())
     if record_path:
         from idipsc.sim.record import examples_from_episodes
 

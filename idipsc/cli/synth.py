@@ -11,9 +11,9 @@ import click
 
 from idipsc.analysis.lenient import SYNTH_LENIENCY
 from idipsc.analysis.localize import Localization, localize
-from idipsc.cli.base import EXIT_INTERNAL, EXIT_NO_SOLUTION, guarded, main, write_atomic
+from idipsc.cli.base import EXIT_INTERNAL, EXIT_NO_SOLUTION, Reporter, guarded, main, write_atomic
 from idipsc.demos.examples import Examples
-from idipsc.diagnostics import ProgramError, error
+from idipsc.diagnostics import Diagnostic, ProgramError, error
 from idipsc.domain import Domain
 from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
@@ -27,13 +27,18 @@ def _domain_named(name: str) -> Domain:
     return comp.policy.domain
 
 
-def _load(paths: list[str], domain: Domain | None, window: int | None, salvage: bool) -> Examples:
+def _load(paths: list[str], domain: Domain | None, window: int | None, salvage: bool,
+          expected_by: str | None) -> Examples:
+    """The demonstrations; with a domain (the sketch's or --domain's), a file of another one is exit 3."""
     from idipsc.demos import load  # the readers pull in mcap and friends: only when needed
 
     kwargs: dict[str, Any] = {"salvage": salvage}
     if window is not None:
         kwargs["window"] = window
-    return load.load_many(paths, domain, **kwargs)
+    notes: list[Diagnostic] = []
+    examples = load.load_many(paths, domain, notes=notes, expected_by=expected_by, **kwargs)
+    Reporter().emit(notes)  # what --salvage kept, defaults filled in: warnings, on stderr
+    return examples
 
 
 def _report(out: ldips.SynthOutput, loc: Localization | None, seconds: float, n_features: int,
@@ -111,7 +116,7 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
         domain = _domain_named(domain_name) if domain_name is not None else None
         if domain is None and not all(d.endswith(".json") for d in demos):
             raise click.UsageError("give --domain NAME (only pips .json files carry their own domain)")
-    examples = _load(demos, domain, window, salvage)
+    examples = _load(demos, domain, window, salvage, sketch or domain_name)
     try:
         features = build_features(examples, depth=feature_depth, restrict=spec)
     except FeatureSpecError as exc:

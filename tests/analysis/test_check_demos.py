@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from idipsc.cli import main
 from idipsc.demos.load import save_demos
 
-PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"  # shared/ beside the checkout
+PIPS = Path(__file__).resolve().parents[1] / "data" / "pips"  # bundled, see its README
 
 
 @pytest.fixture
@@ -50,8 +50,11 @@ def test_json_report(toy_files: tuple[Path, Path]) -> None:
     policy, demos = toy_files
     code, out, _ = run(str(policy), str(demos), "--format", "json", "--min-score", "0.6")
     assert code == 0
-    summary, report = (json.loads(line) for line in out.splitlines())
-    assert summary["ok"] is True
+    doc = json.loads(out)
+    assert doc["ok"] is True
+    (entry,) = doc["files"]
+    report = entry["demos"]
+    assert report["files"] == [str(demos)]
     assert report["satisfaction"] == 0.5 and report["examples"] == 12 and report["unexplained"] == 2
     assert [t["faulty"] for t in report["transitions"]] == [False, True, False]
     assert report["transitions"][1] == {"from": "A", "to": "C", "line": 7, "positives": 1, "negatives": 3,
@@ -99,7 +102,7 @@ def test_imported_pips_policy_scored_on_a_pips_file(tmp_path: Path) -> None:
     assert CliRunner().invoke(main, args).exit_code == 0
     code, stdout, err = run(str(out), str(PIPS / "experiments/nice_srtr/merged.json"), "--format", "json")
     assert code == 0, err
-    report = json.loads(stdout.splitlines()[1])
+    report = json.loads(stdout)["files"][0]["demos"]
     assert report["examples"] == 492
     [line] = report["transitions"]
     assert (line["from"], line["to"]) == ("GoAlone", "Halt")
@@ -125,7 +128,7 @@ from A {
     assert "  line 3 (A → B), part 2 of 2: `y > 1 m` alone fires wrongly 4×, rightly 0×" in out
     assert "part 1 of 2" not in out
     code, out, _ = run(str(policy), str(demos), "--format", "json")
-    report = json.loads(out.splitlines()[-1])
+    report = json.loads(out)["files"][0]["demos"]
     assert report["parts"] == [
         {"line": 3, "part": 0, "parts": 2, "alone_right": 10, "alone_wrong": 0, "harmful": False},
         {"line": 3, "part": 1, "parts": 2, "alone_right": 0, "alone_wrong": 4, "harmful": True},

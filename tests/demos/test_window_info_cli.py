@@ -70,7 +70,7 @@ def test_cli_info_and_convert(tmp_path: Path) -> None:
     r = runner.invoke(main, ["demos", "info", del1])
     assert r.exit_code == 0 and "469 examples" in r.stdout and "GO_ALONE  STOP" in r.stdout
     r = runner.invoke(main, ["demos", "info", "--format", "json", del1])
-    assert r.exit_code == 0 and json.loads(r.stdout)[0]["switches"] == 4
+    assert r.exit_code == 0 and json.loads(r.stdout)["files"][0]["switches"] == 4
     nice = str(PIPS / "experiments" / "nice_dipr" / "merged.json")
     out = tmp_path / "nice.mcap"
     r = runner.invoke(main, ["demos", "convert", nice, str(out), "--domain", "socnav",

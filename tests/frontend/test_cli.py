@@ -82,12 +82,15 @@ def test_json_format() -> None:
     first = diags[0]
     assert (first["line"], first["col"], first["severity"]) == (7, 25, "error")
     assert all(d["code"] in CODES for d in diags)
-    summary = json.loads(result.stdout)
-    assert summary["ok"] is False
-    bad, good = summary["files"]
-    assert (bad["ok"], bad["errors"], bad["holes"]) == (False, 8, None)
+    doc = json.loads(result.stdout)
+    assert (doc["command"], doc["ok"], doc["exit_code"]) == ("check", False, 1)
+    assert doc["diagnostics"] == diags  # the document holds what stderr got
+    bad, good = doc["files"]
+    assert (bad["ok"], bad["errors"], bad["holes"], bad["demos"]) == (False, 8, None, None)
+    assert bad["diagnostics"] == [d for d in diags if d["file"] == str(DATA / "names.asp")]
     assert good == {"file": str(EXAMPLES[0]), "ok": True, "errors": 0, "warnings": 0, "domain": "socnav",
-                    "actions": 4, "inputs": 8, "params": 4, "rules": 6, "holes": {"predicate": 0, "parameter": 0}}
+                    "actions": 4, "inputs": 8, "params": 4, "rules": 6, "holes": {"predicate": 0, "parameter": 0},
+                    "diagnostics": [], "demos": None}
 
 
 def test_holes_are_summarized(tmp_path: Path) -> None:
@@ -242,7 +245,7 @@ def test_check_scores_demonstrations(tmp_path: Path) -> None:
                             "holes: 0 predicate, 0 parameter")
     assert any("satisfaction" in line for line in report)
     result = run("check", "--format", "json", door, str(demos))
-    check_summary, score = (json.loads(line) for line in result.stdout.splitlines())
-    assert check_summary["ok"] is True and "satisfaction" in score
+    (entry,) = json.loads(result.stdout)["files"]  # one document: the check and the score of each policy
+    assert entry["ok"] is True and "satisfaction" in entry["demos"] and entry["demos"]["files"] == [str(demos)]
     assert run("check", "--fail-under", "1.0", door, str(demos)).exit_code in (0, 4)
     assert run("check", str(DATA / "dims.asp"), str(demos)).exit_code == 1  # a bad policy is not scored

@@ -32,9 +32,9 @@ def test_sim_json_output() -> None:
     code, out, _ = invoke("sim", "greedy", "--trials", "2", "--humans", "5", "--format", "json",
                           "--time-limit", "10")
     assert code == 0
-    rows = [json.loads(line) for line in out.strip().splitlines()]
-    assert [r["trial"] for r in rows[:2]] == [0, 1] and rows[0]["humans"] == 5
-    assert rows[2]["summary"]["trials"] == 2
+    doc = json.loads(out)  # one document (docs/JSON.md)
+    assert [r["trial"] for r in doc["trials"]] == [0, 1] and doc["trials"][0]["humans"] == 5
+    assert doc["summary"]["trials"] == 2
 
 
 def test_sim_runs_an_asp_policy_through_the_emitted_python(tmp_path: Path) -> None:

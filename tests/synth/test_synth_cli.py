@@ -14,8 +14,7 @@ from idipsc.pipeline import compile_file
 pytest.importorskip("idipsc.demos.load")
 jsonl = pytest.importorskip("idipsc.demos.jsonl")
 
-# shared/ stands beside the checkout (as in CI), read-only.
-PIPS = Path(__file__).resolve().parents[3] / "shared" / "data" / "pips"
+PIPS = Path(__file__).resolve().parents[1] / "data" / "pips"  # bundled, see its README
 TOY = PIPS / "examples" / "toy.json"
 NICE = PIPS / "experiments" / "nice_dipr" / "merged.json"
 

@@ -46,6 +46,16 @@ def _harmful_parts(res: RepairResult, check: Compilation, demos: Examples) -> li
     return format_parts(part_scores(check.policy, demos, res.after), check.policy, check.sources)
 
 
+def _list_examples(label: str, indices: tuple[int, ...], demos: Examples) -> None:
+    for i in indices[:_EXPLAIN_LIMIT]:
+        prev, nxt = demos.domain.actions[demos.prev[i]], demos.domain.actions[demos.next[i]]
+        src = f" {demos.source[i]}" if demos.source else ""
+        click.echo(f"      {label}: #{i} episode {demos.episode[i]} t={demos.t[i]:g} {prev} → {nxt}{src}")
+    rest = len(indices) - _EXPLAIN_LIMIT
+    if rest > 0:
+        click.echo(f"      … and {rest} more {label}")
+
+
 def _report(res: RepairResult, demos: Examples, explain: bool, parts: list[str]) -> None:
     a, b = res.before, res.after
     click.echo("predicates (score on the demonstrations, before → after):")
@@ -66,13 +76,9 @@ def _report(res: RepairResult, demos: Examples, explain: bool, parts: list[str])
     for c in res.changes:
         click.echo(f"  {c.kind:<8} {c.source} → {c.target}: {c.before:.3f} → {c.after:.3f}  {c.detail} [{c.status}]")
         if explain:
-            for i in c.newly_satisfied[:_EXPLAIN_LIMIT]:
-                prev, nxt = demos.domain.actions[demos.prev[i]], demos.domain.actions[demos.next[i]]
-                src = f" {demos.source[i]}" if demos.source else ""
-                click.echo(f"      now right: #{i} episode {demos.episode[i]} t={demos.t[i]:g} {prev} → {nxt}{src}")
-            rest = len(c.newly_satisfied) - _EXPLAIN_LIMIT
-            if rest > 0:
-                click.echo(f"      … and {rest} more")
+            click.echo(f"      fixes {len(c.newly_satisfied)} examples, breaks {len(c.newly_broken)}")
+            _list_examples("now right", c.newly_satisfied, demos)
+            _list_examples("now wrong", c.newly_broken, demos)
     for line in parts:
         click.echo(line)
     for note in res.notes:

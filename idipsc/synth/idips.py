@@ -59,8 +59,9 @@ class Change:
     before: float
     after: float
     detail: str
-    newly_satisfied: tuple[int, ...]  # indices into the demonstrations (for --explain)
+    newly_satisfied: tuple[int, ...]  # demonstrations the policy now gets right (indices, for --explain)
     status: str
+    newly_broken: tuple[int, ...] = ()  # … and those it got right before and now gets wrong
 
 
 @dataclass(frozen=True)
@@ -117,7 +118,7 @@ class _Cand:
     status: str
     sketches: tuple[tuple[str, str], ...] = ()
     hole_params: tuple[str, ...] = ()
-    atoms: int = 0  # atoms the edit adds to the line (0 for new parameter values)
+    atoms: float = 0.0  # what the edit costs in atoms: those it adds, or SRTR's moves (objective.move_cost)
 
 
 def _key(policy: ir.Policy, i: int) -> tuple[str, str, int]:
@@ -223,7 +224,7 @@ class _Run:
     def taken_names(self, base: _State) -> frozenset[str]:
         return frozenset(base.comp.resolved.symbols) | frozenset(p.name for p in base.policy.params)
 
-    def _better(self, new: _State, rule_key: tuple[str, str, int] | None, atoms: int = 0,
+    def _better(self, new: _State, rule_key: tuple[str, str, int] | None, atoms: float = 0.0,
                 pair: tuple[str, str] | None = None) -> bool:
         """Whether a state lifts the rule's score without losing satisfaction (new or kept demos), and,
         for a change that adds `atoms` atoms to a line of `pair`, gains enough per atom."""
@@ -238,7 +239,7 @@ class _Run:
                 return False
         return True
 
-    def _gains_enough(self, new: _State, old: _State, atoms: int, pair: tuple[str, str] | None) -> bool:
+    def _gains_enough(self, new: _State, old: _State, atoms: float, pair: tuple[str, str] | None) -> bool:
         """Whether `new` makes at least `gain_per_atom` more demonstrations agree than `old` for each of the
         `atoms` atoms it adds (and loses none when it adds no atom). Lenient: a line that now switches a step
         or two before the demonstrator did is no loss."""
@@ -260,7 +261,7 @@ class _Run:
         edits: Sequence[edit.Edit],
         policy: ir.Policy,
         rule_key: tuple[str, str, int] | None,
-        atoms: int = 0,
+        atoms: float = 0.0,
         pair: tuple[str, str] | None = None,
     ) -> _State | None:
         """The candidate state of `policy` (the IR the edits will compile to) if it is better.
@@ -282,18 +283,18 @@ class _Run:
                 return t.score
         return None
 
-    def _explain(self, old: _State, new: _State, key: tuple[str, str, int]) -> tuple[int, ...]:
-        """Demonstration examples the line now gets right that it got wrong before."""
+    def _agrees(self, state: _State) -> BoolArray:
+        """Where the policy's decision agrees with the demonstrations (leniently, as every score here)."""
+        decision = vector.decide(state.policy, self.demos, state.params)
+        return np.asarray((decision == self.demos.next) | self.late_demos.forgiven(decision), dtype=np.bool_)
 
-        def right(state: _State) -> BoolArray:
-            idx = next((i for i in range(len(state.policy.rules)) if _key(state.policy, i) == key), None)
-            if idx is None:
-                return np.zeros(len(self.demos), dtype=np.bool_)
-            values, masks, _ = rule_masks(state.policy, self.demos, state.params, self.late_demos)
-            pos, neg = masks[idx]
-            return (pos & values[idx]) | (neg & ~values[idx])
-
-        return tuple(int(i) for i in np.flatnonzero(right(new) & ~right(old)))
+    def _explain(self, old: _State, new: _State) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """Demonstration examples the whole policy gets right after a change and wrong before it (fixed),
+        and the reverse (broken), for --explain."""
+        before, after = self._agrees(old), self._agrees(new)
+        fixed = tuple(int(i) for i in np.flatnonzero(after & ~before))
+        broken = tuple(int(i) for i in np.flatnonzero(before & ~after))
+        return fixed, broken
 
     def commit(self, cands: Sequence[_Cand]) -> bool:
         """Compile the chain's edits once and accept it (one Change per step) if the file checks."""
@@ -310,6 +311,7 @@ class _Run:
             before, after = self.score_of(prev, c.key), self.score_of(c.state, c.key)
             if c.kind == "guard":  # a guard changes several lines at once: the policy's score tells
                 before, after = prev.loc.lenient_satisfaction, c.state.loc.lenient_satisfaction
+            fixed, broken = self._explain(prev, c.state)
             self.changes.append(
                 Change(
                     c.kind,
@@ -318,8 +320,9 @@ class _Run:
                     0.0 if before is None else before,
                     1.0 if after is None else after,
                     c.detail,
-                    self._explain(prev, c.state, c.key),
+                    fixed,
                     c.status,
+                    broken,
                 )
             )
             self.sketches.extend(c.sketches)
@@ -370,11 +373,13 @@ class _Run:
             return None
         key = _key(base.policy, i)
         edits = [edit.param_default(base.comp, p, res.texts[p]) for p in res.changed]
-        new = self._try(base, edits, srtr.with_params(base.policy, res.values), key)
+        cost = objective.move_cost([(base.params[p], res.values[p], scales[p]) for p in res.changed])
+        new = self._try(base, edits, srtr.with_params(base.policy, res.values), key, atoms=cost,
+                        pair=(rule.source, rule.target))
         if new is None:
             return None
         detail = ", ".join(f"{p}: {base.params[p]:g} → {res.values[p]:g}" for p in res.changed)
-        return _Cand(new, "params", key, detail, f"{res.method}/{res.status}")
+        return _Cand(new, "params", key, detail, f"{res.method}/{res.status}", atoms=cost)
 
     def extend_rule(self, base: _State, i: int) -> _Cand | None:
         rule = base.policy.rules[i]
@@ -544,7 +549,7 @@ class _Run:
         `(P && !human_present[0]) || human_pos[0].x > 1.7 m`, which drops P and halts far behind every
         walker a nice robot follows, scores 1.0: one example more for two atoms.
         """
-        return self._gains_enough(chain[-1].state, tuned.state, sum(c.atoms for c in chain), pair)
+        return self._gains_enough(chain[-1].state, tuned.state, sum(c.atoms for c in chain if c is not tuned), pair)
 
     def step(self) -> bool:
         """One accepted change (then the caller re-localizes), or False when nothing more helps.

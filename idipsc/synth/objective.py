@@ -25,6 +25,10 @@ ATOM_SWITCH_SHARE = 0.10
 # … and at least one example. Where a transition was shown once (the pips recordings: one switch of a
 # kind per file), that one switch is all the evidence there is, and a line that catches it is wanted.
 MIN_ATOM_PRICE = 1.0
+# Moving a threshold by its own scale (doubling it, or 0.1 of its unit from zero) costs as much as adding
+# an atom: SRTR may retune freely near a value, but a far move (a 2 m keep-distance to 101 m, past every
+# real human, to fit the examples of empty slots) must gain like a new condition.
+MOVE_PRICE = 1.0
 # Folds of whole episodes for the held-out check (a demonstration series has 8–10 episodes: 3 folds keep
 # two thirds of them for fitting while each fold still holds several episodes).
 FOLDS = 3
@@ -40,6 +44,11 @@ def atom_price(switches: float) -> float:
 def pays(gain: float, atoms: int, switches: float) -> bool:
     """Whether a change that gains `gain` examples and adds `atoms` atoms is worth it."""
     return gain >= atom_price(switches) * atoms - 1e-9
+
+
+def move_cost(moves: Sequence[tuple[float, float, float]]) -> float:
+    """What retuning costs, in atoms: Σ MOVE_PRICE·|new − old| / scale over (old, new, scale) triples."""
+    return MOVE_PRICE * sum(abs(new - old) / scale for old, new, scale in moves)
 
 
 def episode_folds(episode: IntArray, k: int = FOLDS) -> list[BoolArray]:
@@ -62,4 +71,14 @@ def held_out_gain(fit: Fit, folds: Sequence[BoolArray]) -> float:
     return total
 
 
-__all__ = ["ATOM_SWITCH_SHARE", "FOLDS", "MIN_ATOM_PRICE", "atom_price", "episode_folds", "held_out_gain", "pays"]
+__all__ = [
+    "ATOM_SWITCH_SHARE",
+    "FOLDS",
+    "MIN_ATOM_PRICE",
+    "MOVE_PRICE",
+    "atom_price",
+    "episode_folds",
+    "held_out_gain",
+    "move_cost",
+    "pays",
+]

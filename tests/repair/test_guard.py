@@ -49,6 +49,7 @@ def test_a_door_that_overrides_every_action_is_one_guard() -> None:
     assert kinds[0] == ("guard", "Halt"), res.changes
     guard = res.changes[0]
     assert set(guard.source.split(", ")) == {"GoAlone", "Follow", "Halt"}
+    assert len(guard.newly_satisfied) > 10 * len(guard.newly_broken)  # what --explain lists
     assert "fn halt_for_door() -> bool = " in res.text
     # first among each source's lines: the block stands before the file's first `from` block
     assert res.text.index("to Halt when halt_for_door();") < res.text.index("from GoAlone {")

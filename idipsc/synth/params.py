@@ -1,4 +1,4 @@
-"""Threshold synthesis: exact sort-and-scan fast paths and z3 MaxSMT (the only module importing z3)."""
+"""Threshold synthesis: exact sort-and-scan fast paths and z3 MaxSMT over one formula's thresholds."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 import z3
+
+from idipsc.synth.maxsmt import RLIMIT_PER_SECOND
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -371,20 +373,22 @@ def solve_maxsmt(f: Formula, pos: BoolArray, neg: BoolArray, weight: FloatArray,
     z3.set_param("smt.random_seed", 0)
     z3.set_param("sat.random_seed", 0)
     opt = z3.Optimize()
+    # The budget is z3's deterministic resource counter, so the answer does not depend on the machine's
+    # load; the wall clock (three times the budget) only stops runaway calls.
+    hard_stop = None if timeout is None else 3.0 * timeout
     if timeout is not None:
-        opt.set("timeout", max(1, int(timeout * 1000)))
+        opt.set("rlimit", max(1, int(timeout * RLIMIT_PER_SECOND)))
     theta = {name: z3.Real(name) for name in params}
     margins = {id(a): _margin(a.lhs) for a in _atoms(f)}
     began = time.monotonic()
     for k, i in enumerate(np.flatnonzero(pos | neg)):
-        # building the constraints is part of the call's budget too
-        if timeout is not None and k % 256 == 255 and time.monotonic() - began > timeout:
+        if hard_stop is not None and k % 256 == 255 and time.monotonic() - began > hard_stop:
             return _scored(f, pos, neg, weight, dict(start) if start is not None
                            else dict.fromkeys(params, 0.0), timed_out=True)
         want = _z3_formula(f, int(i), theta, margins)
         opt.add_soft(want if pos[i] else z3.Not(want), repr(float(weight[i])))
-    if timeout is not None:
-        opt.set("timeout", max(1, int((timeout - (time.monotonic() - began)) * 1000)))
+    if hard_stop is not None:
+        opt.set("timeout", max(1, int((hard_stop - (time.monotonic() - began)) * 1000)))
     result = opt.check()
     if result != z3.sat:
         values = dict(start) if start is not None else dict.fromkeys(params, 0.0)

@@ -11,8 +11,11 @@ from typing import assert_never
 from idipsc import ast
 from idipsc.parse import parse_module
 
-WIDTH = 100  # a `to` line longer than this is broken before its top-level `&&` / `||`
+WIDTH = 100  # a line longer than this is broken: at `&&` / `||`, inside parentheses, before a comparison
 INDENT = "    "
+# Parenthesized `&&`/`||` groups nested deeper than this stay on one line: the layout recurses once per
+# group, and a machine-made file may nest a thousand.
+NEST_LIMIT = 32
 
 # Binding strength of each expression form (higher binds tighter), as the grammar nests its rules.
 _BINARY_PREC = {"||": 1, "&&": 2, "<": 3, "<=": 3, ">": 3, ">=": 3, "==": 3, "!=": 3,
@@ -23,6 +26,8 @@ _ATOM_PREC = 9
 # (least precedence of the left operand, of the right operand): `||` and `&&` chain to the left, a
 # comparison takes two sums, `^` takes two unary operands (so `2 ^ 3 ^ 4` needs parentheses).
 _OPERAND_PREC = {1: (1, 2), 2: (2, 3), 3: (4, 4), 4: (4, 5), 5: (5, 6), 6: (7, 7)}
+_CMP_LEVEL = _BINARY_PREC["<"]  # break level of a comparison; `||` (1) and `&&` (2) break before it
+_CMP_INDENT = 4  # a comparison broken before its operator continues this much deeper than its operand
 
 
 def _prec(e: ast.Expr) -> int:
@@ -41,15 +46,36 @@ def _prec(e: ast.Expr) -> int:
 
 @dataclass(frozen=True, slots=True)
 class _Break:
-    """A top-level `&&`/`||` of a predicate, where a long line may be broken; `at` is where its right operand
+    """Where a long line may be broken: before an `&&`/`||` of a chain (level 1 or 2, its precedence), or
+    before the operator of a comparison that is an operand of one (level 3). `at` is where the right operand
     starts in the source (comments before it stay on the line before the break)."""
 
     op: str
     at: int
+    level: int
 
 
-_Piece = str | _Break
-_Work = str | _Break | tuple[ast.Expr, bool]
+@dataclass(frozen=True, slots=True)
+class _Mark:
+    """Just inside the parentheses of an `&&`/`||` chain: a group that may be broken on its own."""
+
+    opens: bool
+
+
+_OPEN, _CLOSE = _Mark(True), _Mark(False)
+_Piece = str | _Break | _Mark
+_Work = _Piece | tuple[ast.Expr, bool]
+
+
+def _is_chain(e: ast.Expr) -> bool:
+    return isinstance(e, ast.BinOp) and e.op in ("&&", "||")
+
+
+def _group(e: ast.Expr) -> list[_Work]:
+    """A parenthesized operand; an `&&`/`||` chain inside is a group of its own break points."""
+    if _is_chain(e):
+        return ["(", _OPEN, (e, True), _CLOSE, ")"]
+    return ["(", (e, False), ")"]
 
 
 def _wrap(e: ast.Expr, least: int) -> list[_Work]:
@@ -57,7 +83,7 @@ def _wrap(e: ast.Expr, least: int) -> list[_Work]:
     already have Paren nodes there; ASTs built by synthesis or repair may not."""
     if _prec(e) >= least:
         return [(e, False)]
-    return ["(", (e, False), ")"]
+    return _group(e)
 
 
 def _starts_with_minus(e: ast.Expr) -> bool:
@@ -75,7 +101,8 @@ def _starts_with_minus(e: ast.Expr) -> bool:
 
 def _parts(e: ast.Expr, breakable: bool) -> list[_Work]:
     """One node as text pieces and operand nodes. `breakable` marks the chain of `&&`/`||` at the top of a
-    predicate, whose operators become line-break points."""
+    predicate or of a parenthesized group, whose operators (and the comparisons among its operands) become
+    line-break points."""
     match e:
         case ast.Num(text=text, unit=unit):
             return [text if unit is None else f"{text} {unit}"]
@@ -86,19 +113,22 @@ def _parts(e: ast.Expr, breakable: bool) -> list[_Work]:
         case ast.Hole():
             return ["??"]
         case ast.Paren(expr=inner):
-            return ["(", (inner, False), ")"]
+            return _group(inner)
         case ast.UnOp(op=op, operand=operand):
             # `- -x`, not `--x`, which reads as a decrement
             sep = " " if op == "-" and _prec(operand) >= _UNARY_PREC and _starts_with_minus(operand) else ""
             return [op + sep, *_wrap(operand, _UNARY_PREC)]
         case ast.BinOp(op=op, left=left, right=right):
-            least_left, least_right = _OPERAND_PREC[_BINARY_PREC[op]]
+            level = _BINARY_PREC[op]
+            least_left, least_right = _OPERAND_PREC[level]
             if breakable and op in ("&&", "||"):
                 lhs: list[_Work] = [(left, True)] if _prec(left) >= least_left else _wrap(left, least_left)
                 rhs: list[_Work] = [(right, True)] if _prec(right) >= least_right else \
                     _wrap(right, least_right)
-                return [*lhs, _Break(op, right.span.start_pos), *rhs]
-            return [*_wrap(left, least_left), f" {op} ", *_wrap(right, least_right)]
+                return [*lhs, _Break(op, right.span.start_pos, level), *rhs]
+            mid: _Work = _Break(op, right.span.start_pos, level) if breakable and level == _CMP_LEVEL else \
+                f" {op} "
+            return [*_wrap(left, least_left), mid, *_wrap(right, least_right)]
         case ast.Call(func=func, args=args):
             out: list[_Work] = [func, "("]
             for i, arg in enumerate(args):
@@ -117,37 +147,193 @@ def _parts(e: ast.Expr, breakable: bool) -> list[_Work]:
 
 
 def _pieces(e: ast.Expr, breakable: bool) -> list[_Piece]:
-    """An expression as a flat list of text and break points; an explicit stack, so 1,000 levels of
-    parentheses do not recurse."""
+    """An expression as a flat list of text, break points and group marks; an explicit stack, so 1,000
+    levels of parentheses do not recurse."""
     out: list[_Piece] = []
     stack: list[_Work] = [(e, breakable)]
     while stack:
         item = stack.pop()
-        if isinstance(item, str | _Break):
+        if isinstance(item, str | _Break | _Mark):
             out.append(item)
         else:
             stack.extend(reversed(_parts(*item)))
     return out
 
 
-def _segments(pieces: list[_Piece]) -> list[tuple[_Break | None, str]]:
-    """Split at break points: [(None, first operand), (break, next operand), …]."""
-    segs: list[tuple[_Break | None, list[str]]] = [(None, [])]
-    for p in pieces:
-        if isinstance(p, _Break):
-            segs.append((p, []))
-        else:
-            segs[-1][1].append(p)
-    return [(brk, "".join(texts)) for brk, texts in segs]
-
-
-def _join(segs: list[tuple[_Break | None, str]]) -> str:
-    return "".join(text if brk is None else f" {brk.op} {text}" for brk, text in segs)
-
-
 def print_expr(e: ast.Expr) -> str:
     """An expression on one line, parenthesized as the AST says (and wherever precedence needs it)."""
-    return "".join(p if isinstance(p, str) else f" {p.op} " for p in _pieces(e, False))
+    return "".join(p if isinstance(p, str) else f" {p.op} " if isinstance(p, _Break) else ""
+                   for p in _pieces(e, False))
+
+
+# ---------------------------------------------------------------------------------------------- breaking
+
+
+@dataclass(slots=True)
+class _Group:
+    """A predicate, or one parenthesized `&&`/`||` chain in it: text, its own break points, inner groups."""
+
+    items: list[_Elem] = field(default_factory=list)
+    width: int = 0  # columns on one line
+
+
+_Elem = str | _Break | _Group
+
+
+def _tree(pieces: list[_Piece]) -> _Group:
+    """Nest the flat pieces by their group marks; groups deeper than NEST_LIMIT become plain text."""
+    stack = [_Group()]
+    flat = 0  # open marks inside a group too deep to break
+
+    def put(x: _Elem) -> None:
+        items = stack[-1].items
+        if isinstance(x, str) and items and isinstance(items[-1], str):
+            items[-1] += x
+        else:
+            items.append(x)
+
+    for p in pieces:
+        if isinstance(p, _Mark):
+            if p.opens and (flat or len(stack) > NEST_LIMIT):
+                flat += 1
+            elif p.opens:
+                g = _Group()
+                put(g)
+                stack.append(g)
+            elif flat:
+                flat -= 1
+            else:
+                _measure(stack.pop())
+        elif isinstance(p, _Break) and flat:
+            put(f" {p.op} ")
+        else:
+            put(p)
+    _measure(stack[0])
+    return stack[0]
+
+
+def _item_width(x: _Elem) -> int:
+    if isinstance(x, str):
+        return len(x)
+    return len(x.op) + 2 if isinstance(x, _Break) else x.width
+
+
+def _measure(g: _Group) -> None:
+    g.width = sum(_item_width(x) for x in g.items)
+
+
+def _flat(items: list[_Elem]) -> str:
+    return "".join(x if isinstance(x, str) else f" {x.op} " if isinstance(x, _Break) else _flat(x.items)
+                   for x in items)
+
+
+def _split(items: list[_Elem], level: int) -> list[tuple[_Break | None, list[_Elem]]]:
+    """[(None, first operand), (break, next operand), …] at the breaks of this level."""
+    out: list[tuple[_Break | None, list[_Elem]]] = [(None, [])]
+    for x in items:
+        if isinstance(x, _Break) and x.level == level:
+            out.append((x, []))
+        else:
+            out[-1][1].append(x)
+    return out
+
+
+# A laid-out line: its text, and the source offset where its code starts (-1: the line the caller is on).
+_Line = tuple[str, int]
+
+
+class _Fit:
+    """Lays out predicates within `width` columns, outermost operators first.
+
+    A chain too long for its line breaks before its loosest operators (`||`), then, in operands still too
+    long, before the next (`&&`); every operand starts in the same column, each operator hanging before it.
+    An operand still too long breaks inside its parenthesized groups (the same way, lined up after the
+    `(`), or, if that alone makes it fit, before its comparison operator, continued _CMP_INDENT deeper.
+    A line stays longer than `width` only where an operand has nothing left to break at.
+    """
+
+    def __init__(self, width: int) -> None:
+        self.width = width
+
+    def group(self, g: _Group, col: int, tail: int, *, cont: str | None = None, force: bool = False
+              ) -> list[_Line]:
+        """Group `g` starting at column `col`, `tail` more columns after its end. `cont` is the start of
+        continuation lines (default: the operators hang left of `col`); `force` breaks at every operator."""
+        if not force and col + g.width + tail <= self.width:
+            return [(_flat(g.items), -1)]
+        levels = sorted({x.level for x in g.items if isinstance(x, _Break) and x.level < _CMP_LEVEL})
+        if not levels:
+            return self.operand(g.items, col, tail)
+        pad = " " * max(0, col - 3) if cont is None else cont
+        return self.chain(g.items, levels, col, tail, pad, force)
+
+    def chain(self, items: list[_Elem], levels: list[int], col: int, tail: int, pad: str, force: bool
+              ) -> list[_Line]:
+        parts = _split(items, levels[0])
+        out: list[_Line] = []
+        for k, (brk, part) in enumerate(parts):
+            end = tail if k == len(parts) - 1 else 0
+            head = "" if brk is None else f"{pad}{brk.op} "
+            start = col if brk is None else len(head)
+            long = start + sum(_item_width(x) for x in part) + end > self.width
+            if len(levels) > 1 and (force or long):
+                lines = self.chain(part, levels[1:], start, end, pad, force)
+            else:
+                lines = self.operand(part, start, end) if long else [(_flat(part), -1)]
+            out.append((head + lines[0][0], -1 if brk is None else brk.at))
+            out.extend(lines[1:])
+        return out
+
+    def operand(self, items: list[_Elem], col: int, tail: int) -> list[_Line]:
+        """One operand of a chain (no `&&`/`||` left outside its groups)."""
+        if col + sum(_item_width(x) for x in items) + tail <= self.width:
+            return [(_flat(items), -1)]
+        parts = _split(items, _CMP_LEVEL)
+        if len(parts) == 2:
+            (_, left), (brk, right) = parts
+            assert brk is not None
+            lhs, rhs = _flat(left), f"{' ' * (col + _CMP_INDENT)}{brk.op} {_flat(right)}"
+            if col + len(lhs) <= self.width and len(rhs) + tail <= self.width:
+                return [(lhs, -1), (rhs, brk.at)]
+        return self.inline(items, col, tail)
+
+    def inline(self, items: list[_Elem], col: int, tail: int) -> list[_Line]:
+        """Text and groups on one line, each group broken if it does not fit where it stands."""
+        lines: list[_Line] = []
+        text, anchor, at = "", -1, col
+        for i, x in enumerate(items):
+            if not isinstance(x, _Group):
+                text += x if isinstance(x, str) else f" {x.op} "
+                at += _item_width(x)
+                continue
+            after = 0  # what must follow the group on its last line: text up to the next group
+            for y in items[i + 1:]:
+                if isinstance(y, _Group):
+                    break
+                after += _item_width(y)
+            else:
+                after += tail
+            sub = self.group(x, at, after)
+            text += sub[0][0]
+            at += len(sub[0][0])
+            if len(sub) > 1:
+                lines.append((text, anchor))
+                lines.extend(sub[1:-1])
+                text, anchor = sub[-1]
+                at = len(text)
+        lines.append((text, anchor))
+        return lines
+
+
+def _top_breaks(e: ast.Expr) -> list[int]:
+    """Source offsets of the `&&`/`||` of a predicate's top chain (outside every group)."""
+    depth, out = 0, []
+    for p in _pieces(e, True):
+        if isinstance(p, _Mark):
+            depth += 1 if p.opens else -1
+        elif isinstance(p, _Break) and depth == 0 and p.level < _CMP_LEVEL:
+            out.append(p.at)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------- types
@@ -261,27 +447,27 @@ class _Layout:
         self.rows.append(_Row(text, anchor, item, comment_indent))
 
     def broken(self, head: str, pred: ast.Expr, tail: str, item: _Item, anchor: int, *,
-               cont: str | None, force: bool) -> None:
-        """`head + pred + tail` on one line if it fits, else one line per operand of the top-level
-        `&&`/`||` chain. With `cont` None each operator goes under the line above so that the operands line
-        up (the `to` lines of examples/door.asp); else continuation lines start with `cont`."""
-        segs = _segments(_pieces(pred, True))
-        one = head + _join(segs) + tail
-        if len(segs) == 1 or (len(one) <= WIDTH and not force):
-            self.add(one, anchor, item, head[:len(head) - len(head.lstrip())])
-            return
-        pad = " " * max(0, len(head) - 3) if cont is None else cont
-        for i, (brk, text) in enumerate(segs):
-            end = tail if i == len(segs) - 1 else ""
-            if brk is None:
-                self.add(head + text + end, anchor, item, head[:len(head) - len(head.lstrip())])
+               cont: str | None, force: bool, width: int = WIDTH) -> None:
+        """`head + pred + tail` on one line if it fits, else broken as _Fit says. With `cont` None the
+        operators of the top chain hang before its operands, which line up (the `to` lines of
+        examples/door.asp); else its continuation lines start with `cont`."""
+        lines = _Fit(width).group(_tree(_pieces(pred, True)), len(head), len(tail), cont=cont, force=force)
+        last = len(lines) - 1
+        for i, (text, at) in enumerate(lines):
+            end = tail if i == last else ""
+            if i == 0:
+                self.add(head + text + end, anchor, item, _indent_of(head))
             else:
-                self.add(f"{pad}{brk.op} {text}{end}", max(brk.at, anchor), item, pad)
+                self.add(text + end, max(at, anchor), item, _indent_of(text))
+
+
+def _indent_of(text: str) -> str:
+    return text[:len(text) - len(text.lstrip())]
 
 
 def _rule_forced(rule: ast.Rule, comment_starts: list[int]) -> bool:
     """A comment between the operands of a `to` line keeps the line broken, so it stays between them."""
-    breaks = [p.at for p in _pieces(rule.pred, True) if isinstance(p, _Break)]
+    breaks = _top_breaks(rule.pred)
     if not breaks:
         return False
     i = bisect.bisect_right(comment_starts, rule.span.start_pos)
@@ -417,12 +603,13 @@ def _comment_text(c: ast.Comment) -> str:
 
 
 def _with_trailing(text: str, comments: list[ast.Comment]) -> str:
-    """Trailing comments keep their column when the code leaves room for it, else follow two spaces after."""
+    """Trailing comments keep their column when the code leaves room for it, else follow two spaces after.
+    A column past WIDTH is not kept: it was the end of a line too long, which is broken now."""
     out = text
     for i, c in enumerate(comments):
         if i == 0:
             col = c.span.col - 1
-            out = out.ljust(col) if len(out) < col else out + "  "
+            out = out.ljust(col) if len(out) < col < WIDTH else out + "  "
         else:
             out += " "
         out += _comment_text(c)
@@ -482,4 +669,70 @@ def format_text(text: str, file: str = "<string>") -> str:
     return print_module(module, text)
 
 
-__all__ = ["INDENT", "WIDTH", "format_text", "print_expr", "print_module", "print_type", "print_unit"]
+_HEAD = "to B when"  # the `to` line around a condition that wrap_condition parses
+
+
+def wrap_condition(cond: str | ast.Expr, indent: int, width: int = WIDTH, tail: int = 1) -> str:
+    """A condition laid out as `idipsc fmt` lays out the predicate of a `to` line, for splicing into a file.
+
+    Contract (what repair relies on when it replaces a predicate at its source span):
+
+    - `cond` is the condition's source text (as it stands in a file, comments and line breaks allowed) or a
+      surface AST; `indent` is the 0-based column where its first character will land, i.e. the number of
+      characters before it on its line (after `to Halt when `, usually 13 + indentation);
+    - the result replaces the condition alone: no leading or trailing whitespace, no `;`. Its first line
+      continues the caller's line; every later line is whole, with its own indentation: operators of the
+      top `&&`/`||` chain hang left of `indent` so the operands line up under the first (`&& ` ends at
+      column `indent`, as in examples/door.asp), inner groups line up after their `(`;
+    - every line fits in `width` columns, the last one with `tail` more (the `;` that follows the
+      condition) — unless a single operand with nothing left to break at is longer than its room;
+    - a condition that fits stays on one line; either way the text is the printer's (canonical spacing,
+      the parentheses as written), so it parses to the same expression as `cond`, and `idipsc fmt` of a
+      file with the result spliced in leaves that `to` line as it is when the line starts at `indent`;
+    - every comment in `cond` is kept: a trailing comment stays after its line, an own-line one before it;
+      one that would end the last line (`//`) moves to its own line before it, so the `;` stays code.
+
+    Raises ProgramError (a syntax diagnostic) if `cond` is text that does not parse as a condition, and
+    ValueError if it is more than one (`a; to B when b`).
+    """
+    if not isinstance(cond, str):
+        out = _Layout()
+        out.broken(" " * indent, cond, " " * tail, out.item(0, 0, 0, 0, "rule"), 0, cont=None, force=False,
+                   width=width)
+        return "\n".join(_drop_tail(out.rows, tail))[indent:]
+    text = cond.replace("\r\n", "\n")
+    # the condition at column `indent` of the wrapper too, so trailing comments keep their columns
+    source = f"from A {{\n{_HEAD}{' ' * max(1, indent - len(_HEAD))}{text}\n;\n}}\n"
+    module = parse_module(source)
+    block = module.decls[0] if len(module.decls) == 1 else None
+    if not isinstance(block, ast.FromBlock) or len(block.rules) != 1:
+        raise ValueError(f"not one condition: {cond!r}")
+    rule = block.rules[0]
+    out = _Layout()
+    item = out.item_of(rule, "rule")
+    out.broken(" " * indent, rule.pred, " " * tail, item, rule.span.start_pos, cont=None,
+               force=_rule_forced(rule, sorted(c.span.start_pos for c in module.comments)), width=width)
+    rows = out.rows
+    _drop_tail(rows, tail)
+    rows[-1].leading.extend(_place_comments(module, rows, source))
+    last = rows[-1]
+    last.leading.extend(c for c in last.trailing if _ends_line(c))
+    last.trailing = [c for c in last.trailing if not _ends_line(c)]
+    lines: list[str] = []
+    for i, row in enumerate(rows):
+        for c in row.leading:
+            lines.append((row.comment_indent if lines else "") + _comment_text(c))
+        code = _with_trailing(row.text, row.trailing)
+        lines.append(code[indent:] if i == 0 and not lines else code)
+    return "\n".join(lines)
+
+
+def _drop_tail(rows: list[_Row], tail: int) -> list[str]:
+    """Take the `tail` columns reserved for what follows the condition off its last row."""
+    if tail:
+        rows[-1].text = rows[-1].text[:-tail]
+    return [row.text for row in rows]
+
+
+__all__ = ["INDENT", "NEST_LIMIT", "WIDTH", "format_text", "print_expr", "print_module", "print_type", "print_unit",
+           "wrap_condition"]

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from idipsc import ast, ir
 from idipsc.pipeline import Compilation
+from idipsc.printer import wrap_condition
 
 
 class EditError(ValueError):
@@ -119,7 +120,8 @@ def guard_block(comp: Compilation, text: str, sources: Sequence[str], target: st
     """A `from` block of one line, `to target when pred`, before the file's first `from` block: it comes
     first among the lines of each of `sources` (guard.py)."""
     blocks = [d for d in _root(comp).decls if isinstance(d, ast.FromBlock) and d.span.file == comp.path]
-    block = f"from {', '.join(sources)} {{\n    to {target} when {pred};\n}}\n"
+    head = f"    to {target} when "
+    block = f"from {', '.join(sources)} {{\n{head}{wrap_condition(pred, len(head))};\n}}\n"
     if not blocks:
         lead = "" if text.endswith("\n") or not text else "\n"
         return Edit(len(text), len(text), f"{lead}\n{block}")
@@ -158,9 +160,12 @@ def new_rule(
             indent = indent if indent.strip() == "" else "    "
             pos = _line_end(text, last.span.end_pos)
             lead = "" if text[pos - 1 : pos] == "\n" else "\n"
-            return Edit(pos, pos, f"{lead}{indent}to {target} when {pred};\n", order=order)
+            head = f"{indent}to {target} when "
+            return Edit(pos, pos, f"{lead}{head}{wrap_condition(pred, len(head))};\n", order=order)
     lead = "" if text.endswith("\n") or not text else "\n"
-    return Edit(len(text), len(text), f"{lead}\nfrom {source} {{\n    to {target} when {pred};\n}}\n", order=order)
+    head = f"    to {target} when "
+    body = f"{head}{wrap_condition(pred, len(head))};"
+    return Edit(len(text), len(text), f"{lead}\nfrom {source} {{\n{body}\n}}\n", order=order)
 
 
 def apply(text: str, edits: Sequence[Edit]) -> str:

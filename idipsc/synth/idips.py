@@ -17,9 +17,11 @@ from idipsc import ir
 from idipsc.analysis import vector
 from idipsc.analysis.lenient import REPAIR_LENIENCY, LateStays
 from idipsc.analysis.localize import MIN_SCORE, Localization, localize
+from idipsc.analysis.size import MAX_COLUMNS
 from idipsc.demos.examples import Examples, concat
 from idipsc.diagnostics import ProgramError, error
 from idipsc.pipeline import Compilation, compile_file
+from idipsc.printer import wrap_condition
 from idipsc.span import NOWHERE
 from idipsc.synth import edit, guard, objective, render, srtr
 from idipsc.synth.enumerate import FeatureSet, FeatureSpec, build_features
@@ -410,7 +412,7 @@ class _Run:
         if ext is None:
             return None
         lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in ext.params]
-        edits = [edit.replace_predicate(rule, ext.text, self.path)]
+        edits = [edit.replace_predicate(rule, _fitted(ext.text, rule.pred_span.col - 1), self.path)]
         if lines:
             edits.append(edit.new_params(base.comp, base.text, lines))
         atoms = max(1, ir.atom_count(ext.pred) - ir.atom_count(rule.pred))
@@ -438,7 +440,7 @@ class _Run:
                 found.append(g)
         for g in sorted(found, key=lambda g: -g.held_out):
             lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in g.params]
-            edits = [edit.new_fn(st.comp, st.text, f"fn {g.name}() -> bool = {g.text};"),
+            edits = [edit.new_fn(st.comp, st.text, _fn_line(g.name, g.text)),
                      edit.guard_block(st.comp, st.text, g.sources, g.target, f"{g.name}()")]
             if lines:
                 edits.append(edit.new_params(st.comp, st.text, lines))
@@ -567,6 +569,23 @@ class _Run:
                 return True
             self.failed.add(key)
         return not self.opts.params_only and not self.out_of_time() and self.add_missing()
+
+
+def _fitted(pred: str, column: int) -> str:
+    """A predicate spliced in at `column`: as written where its line still fits in MAX_COLUMNS (the user's
+    own P stays byte-identical), else laid out as `idipsc fmt` would."""
+    if "\n" not in pred and column + len(pred) + 1 <= MAX_COLUMNS:
+        return pred
+    return wrap_condition(pred, column)
+
+
+def _fn_line(name: str, body: str) -> str:
+    """`fn NAME() -> bool = BODY;`, its body on the next lines (indented 4, as `fmt` does) when too long."""
+    head = f"fn {name}() -> bool = "
+    one = wrap_condition(body, len(head))
+    if "\n" not in one and len(head) + len(one) + 1 <= MAX_COLUMNS:
+        return f"{head}{one};"
+    return f"{head.rstrip()}\n    {wrap_condition(body, 4)};"
 
 
 def _num(x: float | None) -> float:

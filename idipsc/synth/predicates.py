@@ -13,7 +13,7 @@ import numpy.typing as npt
 from idipsc import ir
 from idipsc.synth import params as P
 from idipsc.synth.enumerate import FeatureSet
-from idipsc.synth.render import feature_slug, fresh_name, render
+from idipsc.synth.render import param_name, render
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
@@ -408,7 +408,7 @@ def _result(s: _Search, features: FeatureSet, pos: BoolArray, neg: BoolArray, w:
             continue
         expr = features.exprs[a.feature]
         assert a.op is not None and a.theta is not None
-        name = fresh_name(f"{prefix}_{feature_slug(expr)}" if prefix else feature_slug(expr), names)
+        name = param_name(prefix, expr, names)
         names.add(name)
         new_params.append(ir.Param(name, expr.type.dim, a.theta))
         parts.append(ir.Compare(a.op, expr, ir.ParamRef(name, ir.Type("num", expr.type.dim))))

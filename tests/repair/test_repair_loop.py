@@ -101,8 +101,10 @@ def test_the_both_case_keeps_the_original_predicate() -> None:
     res = _run(broken, min_score=0.99)
     *tuned, extended = res.changes  # SRTR may retune door_stop first; the extension is on top of it
     assert all(c.kind == "params" for c in tuned) and extended.detail == "both: (P && ??) || ??"
-    line = next(x for x in res.text.splitlines() if "to Halt" in x)
-    assert line.startswith(f"    to Halt   when ({p} && ") and ") || " in line
+    start = res.text.index("    to Halt   when ")
+    rule = " ".join(res.text[start : res.text.index(";", start)].split())  # the line, broken or not
+    assert rule.startswith(f"to Halt when ({p} && ") and ") || " in rule
+    assert all(len(x) <= 100 for x in res.text.splitlines())
     assert extended.after > res.changes[0].before
     _checks(res)
 

@@ -68,8 +68,9 @@ def test_dipr_on_nice_dipr_keeps_every_original_predicate(dipsl3: tuple[str, str
     before = compile_file(path, text=text).policy
     after = compile_file(path, text=res.text).policy
     assert before is not None and after is not None and len(after.rules) >= len(before.rules)
+    flat = " ".join(res.text.split())  # a long line is broken to fit in 100 columns
     for rule in before.rules:  # extensions wrap P, SRTR edits only `param` lines: every P is still there
-        assert text[rule.pred_span.start_pos : rule.pred_span.end_pos] in res.text
+        assert " ".join(text[rule.pred_span.start_pos : rule.pred_span.end_pos].split()) in flat
 
 
 @pytest.mark.slow

@@ -153,7 +153,7 @@ def test_fill_sketch_splices_holes_and_keeps_everything_else(tmp_path: Path) -> 
     halt = next(line for line in out.text.splitlines() if "to Halt when" in line)
     assert halt.startswith("    to Halt when !door_open && ") and "door_pos" in halt
     assert halt.endswith("/* the door test */")
-    assert "to GoAlone when norm(human_pos[0]) > goalone_human_pos0;" in out.text
+    assert "to GoAlone when norm(human_pos[0]) > goalone_human0_dist;" in out.text
     assert all(r.score > 0.99 for r in out.rules)
     # untouched bytes: the text before the first hole is the sketch's own
     assert out.text.startswith(SKETCH[: SKETCH.index("??")])

@@ -50,7 +50,7 @@ def _x87_ok() -> bool:
     if info.nmant != 63 or np.dtype(np.longdouble).itemsize != 16 or np.little_endian is False:
         return False
     tie = np.array([1], dtype=np.longdouble) + np.longdouble(2) ** -53  # half-way between 1 and 1 + 2**-52
-    return bool((tie.view(np.uint64)[0] & 0x7FF) == 0x400)
+    return (int(tie.view(np.uint64)[0]) & 0x7FF) == 0x400  # int(): numpy 1.x has no uint64 & int
 
 
 _EXACT_LD = _x87_ok()

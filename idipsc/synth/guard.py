@@ -147,7 +147,8 @@ def find(
     """The guard to `target` over `sources` that pays for its atoms on held-out episodes, or None.
 
     Its size is chosen by the held-out gain less the atoms' price (objective.py), then its condition is
-    fitted on every example, and each source keeps the guard only where it gains there.
+    fitted on every example, and each source keeps the guard only where it gains there. With a single
+    episode there is nothing to hold out, and no guard is proposed.
     """
     g = groups(policy, ex, params, late, target, sources)
     w = ex.weight
@@ -157,6 +158,8 @@ def find(
         return None  # too little to explain for even one atom
     prefix = snake(target)
     folds = objective.episode_folds(ex.episode)
+    if not folds:
+        return None  # one episode: a guard overrides whole actions, and nothing could show it generalizes
 
     def synth(train: BoolArray | None, atoms: int) -> SynthResult:
         pos, neg = g.union(sources, train)
@@ -174,8 +177,13 @@ def find(
 
         return objective.held_out_gain(fit, folds)
 
-    scored = [(value(n) - price * n, n) for n in range(1, MAX_ATOMS + 1)]
-    best_value, size = max(scored, key=lambda vn: (vn[0], -vn[1]))
+    # Grow the condition while an atom more still pays on held-out episodes (each size costs a fit per fold).
+    best_value, size = value(1) - price, 1
+    for n in range(2, MAX_ATOMS + 1):
+        v = value(n) - price * n
+        if v <= best_value:
+            break
+        best_value, size = v, n
     if best_value < 0:
         return None
     res = synth(None, size)
@@ -185,8 +193,8 @@ def find(
     kept = tuple(s for s in sources if _net(h, g.pos[s], g.neg[s], w) >= objective.MIN_ATOM_PRICE)
     gain = sum(_net(h, g.pos[s], g.neg[s], w) for s in kept)
     atoms = ir.atom_count(res.pred)
-    if not kept or not objective.pays(gain, atoms, g.switches):
-        return None
+    if len(kept) < 2 or not objective.pays(gain, atoms, g.switches):
+        return None  # a guard of one source is a new line of it, which add_missing writes plainly
     topic = _topic(res.pred)
     name = fresh_name(f"{prefix}_for_{topic}" if topic else f"{prefix}_first", taken)
     return Guard(target, kept, name, res.pred, res.text, res.params, gain, best_value + price * size, atoms,

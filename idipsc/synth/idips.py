@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import re
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal
@@ -27,7 +27,7 @@ from idipsc.synth import edit, guard, objective, render, srtr
 from idipsc.synth.enumerate import FeatureSet, FeatureSpec, build_features
 from idipsc.synth.partial import NotLinear, params_of, partial_eval
 from idipsc.synth.predicates import synthesize_predicate
-from idipsc.synth.repair import extend, rule_masks, with_predicate, with_rule
+from idipsc.synth.repair import Extension, extend, rule_masks, with_predicate, with_rule
 from idipsc.unitexpr import unit_from_text
 
 BoolArray = npt.NDArray[np.bool_]
@@ -394,21 +394,25 @@ class _Run:
         pos = np.logical_or.reduce([masks[j][0] for j in group])
         neg = np.logical_or.reduce([masks[j][1] for j in group])
         text = base.text[rule.pred_span.start_pos : rule.pred_span.end_pos]
-        ext = extend(
-            rule.pred,
-            text,
-            values[i],
-            pos,
-            neg,
-            self.train.weight,
-            self.train,
-            self.feature_set(),
-            max_atoms=self.opts.max_atoms,
-            prefix=f"{_snake(rule.source)}_{_snake(rule.target)}",
-            taken=self.taken_names(base),
-            deadline=self.deadline,
-            jobs=self.opts.jobs,
-        )
+
+        def fitted(positive: BoolArray, negative: BoolArray) -> Extension | None:
+            return extend(
+                rule.pred,
+                text,
+                values[i],
+                positive,
+                negative,
+                self.train.weight,
+                self.train,
+                self.feature_set(),
+                max_atoms=self.opts.max_atoms,
+                prefix=f"{_snake(rule.source)}_{_snake(rule.target)}",
+                taken=self.taken_names(base),
+                deadline=self.deadline,
+                jobs=self.opts.jobs,
+            )
+
+        ext = fitted(pos, neg)
         if ext is None:
             return None
         lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in ext.params]
@@ -418,11 +422,31 @@ class _Run:
         atoms = max(1, ir.atom_count(ext.pred) - ir.atom_count(rule.pred))
         new = self._try(base, edits, with_predicate(base.policy, group, ext.pred, ext.params), key,
                         atoms=atoms, pair=(rule.source, rule.target))
-        if new is None:
+        if new is None or not self._holds_out(fitted, values[i], pos, neg, atoms, (rule.source, rule.target)):
             return None
         status = "timeout" if ext.timed_out else "ok"
         return _Cand(new, "extend", key, f"{ext.fault}: {ext.shape}", status, ((ext.text, ext.sketch),), tuple(lines),
                      atoms)
+
+    def _holds_out(self, fitted: Callable[[BoolArray, BoolArray], Extension | None], holds: BoolArray,
+                   pos: BoolArray, neg: BoolArray, atoms: float, pair: tuple[str, str]) -> bool:
+        """Whether an extension, refitted on all folds of episodes but one, gains its atoms' price on the
+        line's examples of the fold it did not see (objective.held_out_gain): a fit to one episode's
+        accidents gains nothing there."""
+        w = self.train.weight
+        right_before = (pos & holds) | (neg & ~holds)
+
+        def fit(train: BoolArray) -> Callable[[BoolArray], float] | None:
+            ext = fitted(pos & train, neg & train)
+            if ext is None:
+                return None
+            right_after = (pos & ext.holds) | (neg & ~ext.holds)
+            return lambda test: float(w[right_after & test].sum()) - float(w[right_before & test].sum())
+
+        folds = objective.episode_folds(self.train.episode)
+        if not folds:
+            return True  # one episode: nothing to hold out, and the in-sample gain has been checked
+        return objective.held_out_gain(fit, folds) >= self.gain_per_atom(pair) * atoms - 1e-9
 
     def add_guard(self) -> bool:
         """The guard (guard.py) that gains most on held-out episodes, over every target without one."""

@@ -1,4 +1,5 @@
-"""One browser's teaching session: its world, playback, rewind, labels, repair in the background, undo, save."""
+"""The teaching session: its world, playback, rewind, labels, repair in the background, undo, save, and
+the check of each repair on trials the user never saw."""
 
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ from idipsc.sim.scenarios import LENGTH, WIDTH, Kind, trial_scenario
 from idipsc.sim.state import observe
 from idipsc.sim.world import DT_CONTROL, DT_PHYSICS, Snapshot, World
 from idipsc.synth.enumerate import FeatureSpec
-from idipsc.teach.journal import DemoStore, example_body
+from idipsc.teach.check import HELDOUT_FIRST, HELDOUT_STRIDE, Checker
+from idipsc.teach.journal import Body, DemoStore, example_body, text_id
 
 ACTIONS: tuple[str, ...] = SOCNAV.actions
 # Rewinding reaches back 10 s: 100 control steps at 10 Hz (the world keeps one snapshot per step).
@@ -33,6 +35,14 @@ MAX_STEPS_PER_REQUEST = 100
 # changes it, instead of treating the label as noise.
 LABEL_WEIGHT = 10.0
 SOURCE_POLICY, SOURCE_HOLD, SOURCE_LABEL = "teach:policy", "teach:hold", "teach:label"
+CHECK_TRIALS = 10  # held-out trials per policy after a repair: about 10 s of simulation on one core
+# What a repair goes through, as the page lists it. The repair engine (synth/idips.py) reports no progress
+# of its own, so "repair" is one stage covering localization, SRTR and predicate repair.
+STAGES: tuple[tuple[str, str], ...] = (
+    ("collect", "gathering your demonstrations"),
+    ("repair", "finding the faulty lines and repairing them (localization, SRTR, predicate repair)"),
+    ("compile", "checking and compiling the repaired policy"),
+)
 
 StepFn = Callable[[str, Mapping[str, object]], str]
 
@@ -54,6 +64,10 @@ class PolicyVersion:
     policy: ir.Policy
     step: StepFn
     origin: str
+
+    @property
+    def id(self) -> str:
+        return text_id(self.text)
 
 
 def compile_policy(path: str, text: str, origin: str) -> PolicyVersion:
@@ -85,6 +99,7 @@ class Config:
     min_score: float = CORRECTIONS_MIN_SCORE
     repair_timeout: float = 60.0
     features: FeatureSpec | None = None  # what repair may build new conditions from (`--features`)
+    check_trials: int = CHECK_TRIALS  # held-out trials run before and after each repair (0: none)
 
 
 @dataclass
@@ -104,6 +119,7 @@ class _Rec:
 @dataclass
 class RepairJob:
     state: str = "idle"  # idle | running | done | failed
+    stage: str = ""  # one of STAGES while running
     started: float = 0.0
     finished: float = 0.0
     examples: int = 0
@@ -117,21 +133,42 @@ def _loc(loc: Any) -> dict[str, float]:
 
 
 class Session:
-    """A world per browser: the loaded policy drives the robot until the user labels an action, which is
-    then held (the paper's procedure) until the next label or until the user hands back to the policy."""
+    """The server's one world: the loaded policy drives the robot until the user labels an action, which is
+    then held (the paper's procedure) until the next label or until the user hands back to the policy.
+
+    It starts with the last repaired version of the policy that the journal holds, if any."""
 
     def __init__(self, config: Config, store: DemoStore, base: PolicyVersion) -> None:
         self.config = config
         self.store = store
         self.lock = threading.RLock()
+        self.base_id = base.id
         self.versions: list[PolicyVersion] = [base]
         self.playing = False
         self.speed = 1.0
         self._credit = 0.0  # fractional steps owed at speeds below 1
         self.job = RepairJob()
         self.notice = ""
-        self.last_used = time.monotonic()
+        self.problems: list[str] = []  # what could not be resumed, for the command line to print
+        self.checker = Checker(config.kind, config.seed, config.humans, config.check_trials, store.add_trials,
+                               store.trials)
+        self._resume(store.repaired(self.base_id))
         self.restart(config.trial)
+
+    def _resume(self, records: list[Body]) -> None:
+        """Rebuild the journalled repairs of this starting policy; the last one drives."""
+        for rec in records:
+            try:
+                self.versions.append(compile_policy(self.config.policy_path, str(rec["text"]), str(rec["origin"])))
+            except (TeachError, IdipscError) as exc:
+                self.problems.append(f"the journalled policy of {rec['origin']} no longer checks "
+                                     f"({getattr(exc, 'message', exc)}); resuming from the version before it")
+                break
+        if len(self.versions) > 1:
+            last = records[len(self.versions) - 2]
+            summary = last.get("summary")
+            self.job = RepairJob("done", summary=dict(summary) if isinstance(summary, dict) else {},
+                                 message=f"resumed: the policy of {self.policy.origin} (kept in the journal) drives")
 
     # -- the episode --------------------------------------------------------------------------------------
     @property
@@ -214,7 +251,6 @@ class Session:
     def tick(self) -> int:
         """One 0.1 s tick of the browser's clock: `speed` steps while playing (fractions accumulate)."""
         with self.lock:
-            self.last_used = time.monotonic()
             if not self.playing:
                 return 0
             self._credit += self.speed
@@ -285,7 +321,7 @@ class Session:
             if examples is None:
                 raise TeachError(409, "no demonstrations yet: let the robot run or label an action first")
             self.playing = False
-            self.job = RepairJob("running", time.monotonic(), examples=len(examples))
+            self.job = RepairJob("running", "repair", time.monotonic(), examples=len(examples))
             base = self.policy
         job = self.job
         thread = threading.Thread(target=self._repair, args=(job, base, examples), daemon=True,
@@ -310,6 +346,7 @@ class Session:
                 "notes": list(res.notes),
             }
             changed = res.text != base.text
+            job.stage = "compile"
             new = compile_policy(c.policy_path, res.text, f"repair {len(self.versions)}") if changed else None
         except (IdipscError, TeachError, ValueError) as exc:
             self._fail(job, getattr(exc, "message", None) or str(exc))
@@ -317,12 +354,19 @@ class Session:
         except Exception as exc:  # a bug in repair must not leave the page waiting forever
             self._fail(job, f"internal error in repair ({type(exc).__name__}: {exc}); the policy is unchanged")
             return
+        summary["check_before"] = self.checker.request(base.id, base.step)
+        if new is not None:
+            summary["check_after"] = self.checker.request(new.id, new.step)
         with self.lock:
             job.summary = summary
             job.finished = time.monotonic()
             if new is None:
                 job.message = "the policy already agrees with the demonstrations: nothing to change"
             else:
+                try:
+                    self.store.add_policy(self.base_id, new.origin, new.text, summary)
+                except OSError as exc:  # the repair still drives; only a restart would lose it
+                    self.notice = f"could not journal the repair ({exc}): Save it before stopping the server"
                 self.versions.append(new)
                 job.message = "repaired: the new policy drives the same trial from the start"
                 self.restart()
@@ -338,6 +382,7 @@ class Session:
                 raise TeachError(409, "a repair is running; undo once it is done")
             if len(self.versions) < 2:
                 raise TeachError(409, "nothing to undo: this is the policy the server started with")
+            self.store.undo_policy(self.base_id)
             self.versions.pop()
             self.job = RepairJob("idle", message="repair undone: the previous policy drives again")
             self.restart()
@@ -359,37 +404,65 @@ class Session:
                         "now": self.policy.step(prev, state)})
         return out
 
+    def _timeline(self) -> list[list[object]]:
+        """The episode's steps as runs of one action and source: [action, first, end, source]."""
+        runs: list[list[object]] = []
+        for k, rec in enumerate(self.history):
+            if runs and runs[-1][0] == rec.next and runs[-1][3] == rec.source != SOURCE_LABEL:
+                runs[-1][2] = k + 1
+            else:
+                runs.append([rec.next, k, k + 1, rec.source])
+        return runs
+
+    def frame(self, step: int) -> dict[str, object]:
+        """What the world looked like just before step `step` (within the rewind window): a preview."""
+        with self.lock:
+            lo, hi = self.window()
+            if not lo <= step <= hi:
+                raise TeachError(400, f"step {step} is outside the rewind window {lo}..{hi} (the last 10 s)")
+            if step == hi:
+                return {"step": step, **_frame(self.world.snapshot(), self.world.door_x), "action": self.action,
+                        "hold": self.hold}
+            rec = self.history[step]
+            return {"step": step, **_frame(rec.snap, self.world.door_x), "action": rec.prev, "hold": rec.hold}
+
+    def _repair_view(self) -> dict[str, object]:
+        job = self.job
+        elapsed = (job.finished or time.monotonic()) - job.started if job.started else 0.0
+        checks = {k: self.checker.view(str(job.summary.get(k, ""))) for k in ("check_before", "check_after")}
+        return {"state": job.state, "stage": job.stage, "stages": [list(s) for s in STAGES],
+                "elapsed": round(elapsed, 1), "timeout": self.config.repair_timeout, "examples": job.examples,
+                "message": job.message, **job.summary, **checks, "check_trials": self.config.check_trials,
+                "check_first": HELDOUT_FIRST, "check_stride": HELDOUT_STRIDE}
+
     def view(self) -> dict[str, object]:
         with self.lock:
             w = self.world
             lo, hi = self.window()
-            runs: list[list[object]] = []
-            for k, rec in enumerate(self.history):
-                if runs and runs[-1][0] == rec.next and runs[-1][3] == rec.source != SOURCE_LABEL:
-                    runs[-1][2] = k + 1
-                else:
-                    runs.append([rec.next, k, k + 1, rec.source])
-            humans = [[*map(float, p), *map(float, v)] for p, v in
-                      zip(w.human_pos.tolist(), w.human_vel.tolist(), strict=True)]
-            door_dist = None if w.door_x is None else abs(float(w.door_x) - float(w.robot_pos[0]))
-            job = self.job
-            elapsed = (job.finished or time.monotonic()) - job.started if job.started else 0.0
             return {
-                "t": round(w.t, 3), "step": hi, "window": [lo, hi], "episode": self.episode,
+                "step": hi, "window": [lo, hi], "episode": self.episode,
                 "trial": self.trial, "seed": self.config.seed, "kind": self.config.kind,
                 "scenario": self.scenario.describe(), "action": self.action, "hold": self.hold,
                 "playing": self.playing, "speed": self.speed, "speeds": list(SPEEDS), "finished": self.finished,
                 "notice": self.notice, "collisions": w.collision_count, "actions": list(ACTIONS),
                 "hall": {"length": LENGTH, "width": WIDTH},
-                "robot": {"pos": [float(x) for x in w.robot_pos], "vel": [float(x) for x in w.robot_vel],
-                          "heading": w.heading},
-                "humans": humans,
-                "door": None if w.door_x is None else {"x": w.door_x, "closed": w.door_closed,
-                                                        "dist": round(door_dist or 0.0, 3)},
+                **_frame(w.snapshot(), w.door_x),
                 "goal": [float(x) for x in w.goal],
-                "timeline": runs, "time_limit": self.scenario.time_limit,
+                "timeline": self._timeline(), "time_limit": self.scenario.time_limit,
                 "demos": self.store.count(), "labels": self._labels(),
-                "policy": {"origin": self.policy.origin, "versions": len(self.versions)},
-                "repair": {"state": job.state, "elapsed": round(elapsed, 1), "timeout": self.config.repair_timeout,
-                           "examples": job.examples, "message": job.message, **job.summary},
+                "policy": {"origin": self.policy.origin, "versions": len(self.versions), "text": self.policy.text,
+                           "id": self.policy.id},
+                "repair": self._repair_view(),
             }
+
+
+def _frame(snap: Snapshot, door_x: float | None) -> dict[str, object]:
+    """The drawing of one moment: time, robot, humans (position and velocity) and the door."""
+    humans = [[*map(float, p), *map(float, v)] for p, v in
+              zip(snap.human_pos.tolist(), snap.human_vel.tolist(), strict=True)]
+    pos = [float(x) for x in snap.robot_pos]
+    robot = {"pos": pos, "vel": [float(x) for x in snap.robot_vel], "heading": snap.heading}
+    door = None
+    if door_x is not None:
+        door = {"x": door_x, "closed": snap.door_closed, "dist": round(abs(float(door_x) - pos[0]), 3)}
+    return {"t": round(snap.ticks * DT_PHYSICS, 3), "robot": robot, "humans": humans, "door": door}

@@ -1,4 +1,5 @@
-"""The teaching server's API through Starlette's test client: every endpoint, bad requests, save, repair."""
+"""The teaching server's API through Starlette's test client: every endpoint, bad requests, save, repair,
+the one session that every tab shares, and the check of a repair on trials never shown."""
 
 from __future__ import annotations
 
@@ -7,19 +8,21 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import client_of, make_teacher
 from starlette.testclient import TestClient
 
 from idipsc.demos.mcap_format import read_mcap
 from idipsc.domain import SOCNAV
 from idipsc.pipeline import compile_file
-from idipsc.teach.journal import journal_path
-from idipsc.teach.server import COOKIE, MAX_BODY, Teacher, create_app
+from idipsc.teach.check import HELDOUT_FIRST, heldout_trials
+from idipsc.teach.journal import journal_path, read_journal
+from idipsc.teach.server import MAX_BODY, Teacher
 from idipsc.teach.session import LABEL_WEIGHT, REWIND_STEPS, SOURCE_LABEL
 
 
 @pytest.fixture
 def client(teacher: Teacher) -> TestClient:
-    return TestClient(create_app(teacher))
+    return client_of(teacher)
 
 
 def post(client: TestClient, name: str, body: Any = None, status: int = 200) -> dict[str, Any]:
@@ -42,18 +45,46 @@ def test_assets_are_served_and_nothing_else(client: TestClient) -> None:
         assert r.status_code == 404 and "error" in r.json()
 
 
-def test_state_gives_each_browser_its_own_world(teacher: Teacher) -> None:
-    a, b = TestClient(create_app(teacher)), TestClient(create_app(teacher))
-    sa = a.get("/api/state")
-    assert COOKIE in sa.cookies
-    post(a, "step", {"n": 7})
-    assert a.get("/api/state").json()["step"] == 7
-    vb = b.get("/api/state").json()
-    assert vb["step"] == 0 and vb["episode"] != sa.json()["episode"]
-    assert len(teacher.sessions) == 2
-    v = sa.json()
+def test_every_browser_sees_the_one_session(teacher: Teacher) -> None:
+    a, b = client_of(teacher), client_of(teacher)
+    v = a.get("/api/state").json()
     assert v["kind"] == "door" and v["door"]["closed"] and v["action"] == "GoAlone"
     assert v["actions"] == list(SOCNAV.actions) and v["robot"]["pos"] == [1.0, 1.1]
+    post(a, "step", {"n": 7})
+    vb = b.get("/api/state").json()
+    assert vb["step"] == 7 and vb["episode"] == v["episode"]  # the same world, never a second one
+
+
+def test_a_second_tab_watches_until_it_takes_over(teacher: Teacher) -> None:
+    a, b = client_of(teacher), client_of(teacher)
+    assert post(a, "claim", {"tab": "tabA"})["control"] == {"yours": True, "free": False}
+    assert not post(b, "claim", {"tab": "tabB"})["control"]["yours"]  # A is live: B only watches
+    err = post(b, "step", {"n": 1, "tab": "tabB"}, 409)["error"]
+    assert "another tab controls this session" in err and "Take over" in err
+    assert b.get("/api/state", params={"tab": "tabB"}).json()["control"]["yours"] is False
+    post(a, "step", {"n": 2, "tab": "tabA"})
+    assert post(b, "claim", {"tab": "tabB", "force": True})["control"]["yours"]  # take over
+    assert "another tab" in post(a, "play", {"playing": True, "tab": "tabA"}, 409)["error"]
+    assert a.get("/api/state", params={"tab": "tabA"}).json()["control"] == {"yours": False, "free": False}
+    post(b, "leave", {"tab": "tabB"})  # B was closed: A may take the session back without forcing
+    assert post(a, "claim", {"tab": "tabA"})["control"]["yours"]
+    assert post(a, "step", {"n": 1, "tab": "tabA"})["step"] == 3
+    post(a, "claim", {}, 400)
+    post(a, "claim", {"tab": "no spaces"}, 400)
+
+
+def test_frame_previews_a_past_moment(client: TestClient) -> None:
+    then = post(client, "step", {"n": 2})
+    post(client, "step", {"n": 9})
+    f = client.get("/api/frame", params={"step": 2}).json()
+    assert f["step"] == 2 and f["t"] == pytest.approx(0.2) and f["robot"] == then["robot"]
+    assert f["action"] == "GoAlone" and f["humans"] == then["humans"]
+    now = client.get("/api/frame", params={"step": 11}).json()
+    assert now["robot"] == client.get("/api/state").json()["robot"]
+    assert client.get("/api/state").json()["step"] == 11  # a preview changes nothing
+    for bad in ("12", "abc", "-1", ""):
+        r = client.get("/api/frame", params={"step": bad})
+        assert r.status_code == 400 and "error" in r.json()
 
 
 def test_step_play_tick_speed(client: TestClient, teacher: Teacher) -> None:
@@ -127,6 +158,9 @@ def test_restart_and_next_trial(client: TestClient) -> None:
         ("speed", {"speed": "fast"}, 400, "must be a number"),
         ("play", {"playing": 1}, 400, "true or false"),
         ("restart", {"trial": 10**7}, 400, "trial must be"),
+        ("restart", {"trial": HELDOUT_FIRST}, 400, "between 0 and 999999"),  # held out for the checks
+        ("step", {"n": 1, "steps": 2}, 400, "unknown field 'steps'; this request takes n, tab"),
+        ("label", {"action": "Halt" * 20}, 400, "longer than"),
         ("nope", {}, 404, "no such request"),
         ("undo", {}, 409, "nothing to undo"),
         ("repair", {}, 409, "no demonstrations"),
@@ -141,7 +175,8 @@ def test_malformed_bodies(client: TestClient) -> None:
     for data, status in ((b"{not json", 400), (b"[1, 2]", 400), (b"\xff\xfe", 400), (b"x" * (MAX_BODY + 1), 413)):
         r = client.post("/api/step", content=data, headers={"content-type": "application/json"})
         assert r.status_code == status and "error" in r.json()
-    r = client.post("/api/label", content=b"{}", headers={"content-length": "999999999"})
+    r = client.post("/api/label", content=b"{}", headers={"content-length": "999999999",
+                                                          "content-type": "application/json"})
     assert r.status_code == 413
     r = client.get("/api/step")
     assert r.status_code == 405 and "error" in r.json()
@@ -155,7 +190,19 @@ def _drive_into_the_door(client: TestClient) -> dict[str, Any]:
     raise AssertionError("nice.asp never reached the door")
 
 
-def test_repair_undo_and_save(client: TestClient, teacher: Teacher, tmp_path: Path) -> None:
+def _wait_for(client: TestClient, done: Any, what: str, timeout: float = 120.0) -> dict[str, Any]:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v: dict[str, Any] = client.get("/api/state").json()
+        if done(v):
+            return v
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_repair_is_journalled_checked_resumed_undone_and_saved(tmp_path: Path) -> None:
+    teacher = make_teacher(tmp_path, check_trials=2)
+    client = client_of(teacher)
     v = _drive_into_the_door(client)
     assert "collision" in v["notice"] and not v["playing"]
     # Back 1.5 s: close enough that the door starts opening, far enough to stop before it.
@@ -164,25 +211,41 @@ def test_repair_undo_and_save(client: TestClient, teacher: Teacher, tmp_path: Pa
     post(client, "step", {"n": 20})
     v = post(client, "repair", status=202)
     assert v["repair"]["state"] == "running"
+    assert v["repair"]["stage"] == "repair" and [s[0] for s in v["repair"]["stages"]][:2] == ["collect", "repair"]
     post(client, "repair", status=409)
-    for _ in range(300):
-        v = client.get("/api/state").json()
-        if v["repair"]["state"] != "running":
-            break
-        time.sleep(0.1)
+    v = _wait_for(client, lambda v: v["repair"]["state"] != "running", "the repair")
     r = v["repair"]
     assert r["state"] == "done", r
     assert r["diff"].startswith("---") and "+" in r["diff"]
     assert r["after"]["satisfaction"] > r["before"]["satisfaction"]
     assert v["policy"]["versions"] == 2 and v["step"] == 0  # the same trial again, under the new policy
     assert [lab["now"] for lab in v["labels"]] == ["Halt"]  # the repaired policy halts where it was shown
+    assert v["policy"]["origin"] == "repair 1" and v["policy"]["text"] != teacher.base.text
+    # Does it generalize: both policies on trials the page never shows, in the background.
+    v = _wait_for(client, lambda v: all(v["repair"][k] and v["repair"][k]["state"] == "done"
+                                        for k in ("check_before", "check_after")), "the checks")
+    before, after = v["repair"]["check_before"], v["repair"]["check_after"]
+    assert before["total"] == after["total"] == 2 and before["done"] == 2
+    assert before["door_collisions"] == 2 and before["successes"] == 0  # nice.asp drives into the door
+    assert after["door_collisions"] < 2
+    assert heldout_trials(2) == [HELDOUT_FIRST, HELDOUT_FIRST + 3]
+    # The repair is in the journal: a restarted server resumes with it (and knows its checks).
+    j = read_journal(journal_path(teacher.store.demos), SOCNAV)
+    assert not j.problems and [p["origin"] for p in j.policies[teacher.base.id]] == ["repair 1"]
+    again = client_of(make_teacher(tmp_path, check_trials=2)).get("/api/state").json()
+    assert again["policy"]["origin"] == "repair 1" and again["policy"]["text"] == v["policy"]["text"]
+    assert again["repair"]["state"] == "done" and "resumed" in again["repair"]["message"]
+    assert again["repair"]["check_after"] == after and again["server"] != v["server"]
     saved = post(client, "save")["saved"]
     out = Path(saved["policy"])
     assert out == tmp_path / "taught.asp" and compile_file(out).ok
     assert out.read_text(encoding="utf-8") != teacher.base.text
     ex = read_mcap(saved["demos"], SOCNAV)
     assert len(ex) == saved["examples"] == v["demos"] and ex.source.count(SOURCE_LABEL) == 1
-    assert not journal_path(teacher.store.demos).exists()
+    j = read_journal(journal_path(teacher.store.demos), SOCNAV)  # Save keeps only the repairs in the journal
+    assert not j.bodies and len(j.policies[teacher.base.id]) == 1 and not j.problems
     v = post(client, "undo")
     assert v["policy"]["versions"] == 1 and v["labels"][0]["now"] == "GoAlone"
     post(client, "undo", status=409)
+    again = client_of(make_teacher(tmp_path)).get("/api/state").json()
+    assert again["policy"]["origin"] == "nice.asp"  # the undo is journalled too

@@ -8,6 +8,8 @@ from functools import cache
 import numpy as np
 from repair_helpers import label, random_states
 
+from idipsc import ir
+from idipsc.analysis import vector
 from idipsc.analysis.size import size_of
 from idipsc.demos.examples import Examples
 from idipsc.pipeline import compile_file
@@ -96,3 +98,30 @@ def test_a_change_pays_only_on_episodes_it_did_not_see() -> None:
 
     assert objective.held_out_gain(fit, folds) == 0.0
     assert objective.pays(3.0, 1, switches=20) and not objective.pays(1.5, 1, switches=20)
+
+
+def _comparisons(e: object) -> list[ir.Compare]:
+    if isinstance(e, ir.Compare):
+        return [e]
+    if isinstance(e, ir.Logic):
+        return _comparisons(e.left) + _comparisons(e.right)
+    if isinstance(e, ir.Not):
+        return _comparisons(e.operand)
+    return []
+
+
+def test_no_threshold_lands_outside_the_values_its_feature_takes() -> None:
+    demos = _demos(DOOR_TRUTH)
+    res = repair("policy.asp", HALLWAY, demos, None, Options())
+    policy = compile_file("policy.asp", text=res.text).policy
+    assert policy is not None
+    params = policy.default_params()
+    new = set(params) - {"near", "far"}
+    checked = 0
+    for rule in policy.rules:
+        for cmp in _comparisons(rule.pred):
+            if isinstance(cmp.right, ir.ParamRef) and cmp.right.name in new:
+                values = vector.eval_expr(cmp.left, demos, params)
+                assert values.min() <= params[cmp.right.name] <= values.max(), (cmp, res.text)
+                checked += 1
+    assert checked

@@ -11,6 +11,15 @@ a later line to the same target takes is not counted as this line's false negati
 Beside the per-line table, a `Localization` gives the scores DEMOS.md asks of every report: satisfaction
 (open loop), the "always stay" baseline, transition recall and precision within ±k steps, and the closed
 loop replay; and the demonstrated switches a1 → a2 that no line of the policy can make (what repair adds).
+
+Switch scores (`switches`: per transition and overall, demonstrated switches caught and predicted
+switches right within ±k steps) count switches the way a robot makes them: the policy is replayed from
+every demonstrated switch (each stretch of one demonstrated action starts in that action, and runs on k
+steps past its end so that a line reacting a little late still catches the switch). Open loop, a condition
+that holds for twenty steps counts as twenty predicted switches, and no late reaction can be seen; one
+replay of the whole episode hides every later line behind the first switch it misses (a robot that never
+stopped is never seen to start following). The replay from each switch counts one switch per reaction and
+judges each line on the stretches where the demonstrator gave it something to do.
 """
 
 from __future__ import annotations
@@ -82,6 +91,55 @@ class MissingTransition:
 
 
 @dataclass(frozen=True)
+class SwitchScore:
+    """Switches of one kind a → b, replayed from every demonstrated switch (module docstring), within ±window."""
+
+    source: str
+    target: str
+    demonstrated: int  # demonstrated switches a → b
+    caught: int  # of those, matched by a predicted a → b within ±window steps of the same episode
+    predicted: int  # switches a → b the policy makes
+    right: int  # of those, matched by a demonstrated a → b within ±window steps
+
+    def to_json(self) -> dict[str, object]:
+        return {"from": self.source, "to": self.target, "demonstrated": self.demonstrated, "caught": self.caught,
+                "predicted": self.predicted, "right": self.right}
+
+
+@dataclass(frozen=True)
+class SwitchScores:
+    """Every kind of switch demonstrated or predicted (domain order), and the totals."""
+
+    window: int
+    transitions: tuple[SwitchScore, ...]
+
+    @property
+    def demonstrated(self) -> int:
+        return sum(t.demonstrated for t in self.transitions)
+
+    @property
+    def caught(self) -> int:
+        return sum(t.caught for t in self.transitions)
+
+    @property
+    def predicted(self) -> int:
+        return sum(t.predicted for t in self.transitions)
+
+    @property
+    def right(self) -> int:
+        return sum(t.right for t in self.transitions)
+
+    def to_json(self) -> dict[str, object]:
+        return {"window": self.window, "replay": SWITCH_REPLAY, "demonstrated": self.demonstrated,
+                "caught": self.caught, "predicted": self.predicted, "right": self.right,
+                "transitions": [t.to_json() for t in self.transitions]}
+
+
+# How the switch scores replay the policy (reports name it): see the module docstring.
+SWITCH_REPLAY = "from each demonstrated switch"
+
+
+@dataclass(frozen=True)
 class Localization:
     satisfaction: float  # weighted share of examples where the policy picks the demonstrated next action
     examples: int
@@ -100,6 +158,7 @@ class Localization:
     min_score: float
     lenient_satisfaction: float  # satisfaction that forgives switching up to `leniency` steps early
     leniency: int
+    switches: SwitchScores = field(default_factory=lambda: SwitchScores(3, ()))  # replayed from each switch
 
     @property
     def faulty(self) -> tuple[TransitionScore, ...]:
@@ -124,6 +183,7 @@ class Localization:
             "min_score": self.min_score,
             "lenient_satisfaction": self.lenient_satisfaction,
             "leniency": self.leniency,
+            "switches": self.switches.to_json(),
         }
 
 
@@ -218,6 +278,121 @@ def _recall_precision(examples: Examples, eo: EpisodeOrder, decision: IntArray, 
     return recall, precision, int(demo.sum()), int(caught.sum()), int(pol.sum()), int(right.sum())
 
 
+@dataclass(frozen=True, eq=False)
+class Segments:
+    """Stretches of one demonstrated action, in episode order (`EpisodeOrder.order` positions): first and
+    last position, that action, the action chosen at the last step, and the last position of the run the
+    stretch lies in. A run is a stretch of examples that continue each other (each one's previous action
+    is the one chosen just before, in the same episode): a recording is one run per episode, examples
+    drawn one by one are runs of their own, and nothing is replayed or matched across two runs."""
+
+    start: IntArray
+    end: IntArray
+    action: IntArray
+    next: IntArray  # == action where the run ends without a switch
+    run_end: IntArray
+    run_start: IntArray  # per position: the first position of its run
+
+    @property
+    def switches(self) -> BoolArray:
+        out: BoolArray = self.next != self.action
+        return out
+
+
+def demo_segments(examples: Examples, eo: EpisodeOrder) -> Segments:
+    """The demonstration cut into stretches of one action: at every switch, and where a run starts."""
+    n = len(examples)
+    if n == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return Segments(empty, empty, empty, empty, empty, empty)
+    prev, nxt = examples.prev[eo.order], examples.next[eo.order]
+    run = np.ones(n, dtype=np.bool_)
+    run[1:] = (eo.step[1:] == 0) | (prev[1:] != nxt[:-1])
+    first = run.copy()
+    first[1:] |= (prev[1:] != prev[:-1]) | (nxt[:-1] != prev[:-1])
+    start = np.flatnonzero(first).astype(np.int64)
+    end = np.append(start[1:] - 1, n - 1).astype(np.int64)
+    heads = np.flatnonzero(run)
+    last = np.append(heads[1:] - 1, n - 1)
+    run_end = last[np.searchsorted(heads, start, side="right") - 1].astype(np.int64)
+    run_start = np.maximum.accumulate(np.where(run, np.arange(n), 0)).astype(np.int64)
+    return Segments(start, end, prev[start].astype(np.int64), nxt[end].astype(np.int64), run_end, run_start)
+
+
+def _segment_order(eo: EpisodeOrder, seg: Segments) -> EpisodeOrder:
+    """The episode order with every segment as an episode of its own (what the replay from each switch runs)."""
+    n = len(eo.order)
+    start = np.repeat(seg.start, seg.end - seg.start + 1)
+    return EpisodeOrder(eo.order, np.arange(n, dtype=np.int64) - start, start)
+
+
+def replay_switches(table: npt.NDArray[np.int16], examples: Examples, eo: EpisodeOrder, window: int,
+                    seg: Segments | None = None) -> tuple[IntArray, IntArray, IntArray]:
+    """The switches the policy makes replayed from each demonstrated switch: (from, to, position in episode
+    order), one row per switch. `table` is `transition_table` in example order.
+
+    Each segment starts in its demonstrated action; inside it every change of the replayed action is a
+    switch. A segment ending in a demonstrated switch runs on up to `window` steps (within its run) while
+    the replay is still in the segment's action, and the first switch there counts too (a late reaction).
+    """
+    n = len(examples)
+    if n == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    seg = demo_segments(examples, eo) if seg is None else seg
+    tab = table[eo.order]
+    picked = _replay(tab, _segment_order(eo, seg), examples.prev[eo.order])
+    before = np.empty(n, dtype=np.int64)
+    before[1:] = picked[:-1]
+    before[seg.start] = seg.action
+    inside = np.flatnonzero(picked != before)
+    froms, tos, where = [before[inside]], [picked[inside]], [inside]
+    # late reactions: segments that end in a switch with the replay still in their action
+    still = seg.switches & (picked[seg.end] == seg.action)
+    ends, acts = seg.end[still], seg.action[still]
+    limit = seg.run_end[still]
+    for d in range(1, window + 1):
+        pos = ends + d
+        ok = pos <= limit
+        ends, acts, limit, pos = ends[ok], acts[ok], limit[ok], pos[ok]
+        nxt = tab[pos, acts].astype(np.int64)
+        moved = nxt != acts
+        froms.append(acts[moved])
+        tos.append(nxt[moved])
+        where.append(pos[moved])
+        ends, acts, limit = ends[~moved], acts[~moved], limit[~moved]
+    return np.concatenate(froms), np.concatenate(tos), np.concatenate(where)
+
+
+def switch_scores(policy: ir.Policy, examples: Examples, values: Mapping[int, BoolArray], window: int,
+                  eo: EpisodeOrder | None = None) -> SwitchScores:
+    """Demonstrated switches caught and predicted switches right, per kind a → b, replayed from each
+    demonstrated switch (module docstring), matched within ±window steps of the same episode."""
+    eo = episode_order(examples) if eo is None else eo
+    k = len(policy.domain.actions)
+    table = transition_table(policy, values, len(examples))
+    seg = demo_segments(examples, eo)
+    p_from, p_to, p_pos = replay_switches(table, examples, eo, window, seg)
+    prev, nxt = examples.prev[eo.order], examples.next[eo.order]
+    d_pos = np.flatnonzero(prev != nxt)
+    d_from, d_to = prev[d_pos], nxt[d_pos]
+    # one integer key per (run, kind, step): keys of different groups differ by more than 2·window
+    step = np.arange(len(eo.step), dtype=np.int64) - seg.run_start
+    span = int(step.max()) + 2 * window + 2 if len(step) else 1
+    key_d = ((seg.run_start[d_pos] * k + d_from) * k + d_to) * span + step[d_pos]
+    key_p = ((seg.run_start[p_pos] * k + p_from) * k + p_to) * span + step[p_pos]
+    caught, right = _switch_match(key_d, key_p, window), _switch_match(key_p, key_d, window)
+    out: list[SwitchScore] = []
+    actions = policy.domain.actions
+    for a in range(k):
+        for b in range(k):
+            dm, pm = (d_from == a) & (d_to == b), (p_from == a) & (p_to == b)
+            if a != b and (dm.any() or pm.any()):
+                out.append(SwitchScore(actions[a], actions[b], int(dm.sum()), int((caught & dm).sum()),
+                                       int(pm.sum()), int((right & pm).sum())))
+    return SwitchScores(window, tuple(out))
+
+
 def _replay_by_step(table: npt.NDArray[np.int16], eo: EpisodeOrder, first: IntArray) -> IntArray:
     """Step s of every episode at once: one gather per step, over the episodes still running."""
     heads = np.flatnonzero(eo.step == 0)
@@ -266,7 +441,15 @@ def closed_loop_actions(policy: ir.Policy, examples: Examples, values: Mapping[i
         return np.zeros(0, dtype=np.int64)
     eo = episode_order(examples) if eo is None else eo
     table = transition_table(policy, values, n)[eo.order]
-    first = examples.prev[eo.order]
+    picked = np.empty(n, dtype=np.int64)
+    picked[eo.order] = _replay(table, eo, examples.prev[eo.order], method)
+    return picked
+
+
+def _replay(table: npt.NDArray[np.int16], eo: EpisodeOrder, first: IntArray,
+            method: Literal["auto", "step", "doubling"] = "auto") -> IntArray:
+    """The replayed action at every position of episode order (`table` and `first` in that order too)."""
+    n = len(eo.step)
     longest = int(eo.step.max()) + 1
     episodes = int((eo.step == 0).sum())
     # rough costs on the project's machines: ~15 µs per Python step plus ~10 ns per running episode,
@@ -276,9 +459,7 @@ def closed_loop_actions(policy: ir.Policy, examples: Examples, values: Mapping[i
     if method == "auto":
         method = "step" if by_step <= by_doubling else "doubling"
     replay = _replay_by_step if method == "step" else _replay_by_doubling
-    picked = np.empty(n, dtype=np.int64)
-    picked[eo.order] = replay(table, eo, first)
-    return picked
+    return replay(table, eo, first)
 
 
 def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] | None = None, *,
@@ -301,6 +482,7 @@ def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] 
     recall, precision, n_demo, n_caught, n_pol, n_right = _recall_precision(
         examples, eo, decision, tolerance, len(policy.domain.actions))
     closed = closed_loop_actions(policy, examples, values, eo)
+    switches = switch_scores(policy, examples, values, tolerance, eo)
     return Localization(
         satisfaction=_share(decision == examples.next, w),
         lenient_satisfaction=_share((decision == examples.next) | late.forgiven(decision), w),
@@ -319,8 +501,10 @@ def localize(policy: ir.Policy, examples: Examples, params: Mapping[str, float] 
         tolerance=tolerance,
         min_score=min_score,
         leniency=leniency,
+        switches=switches,
     )
 
 
-__all__ = ["CORRECTIONS_MIN_SCORE", "MIN_SCORE", "ROUND_MIN_SCORE", "EpisodeOrder", "Localization",
-           "MissingTransition", "TransitionScore", "closed_loop_actions", "episode_order", "localize", "reach_masks"]
+__all__ = ["CORRECTIONS_MIN_SCORE", "MIN_SCORE", "ROUND_MIN_SCORE", "SWITCH_REPLAY", "EpisodeOrder", "Localization",
+           "MissingTransition", "Segments", "SwitchScore", "SwitchScores", "TransitionScore", "closed_loop_actions",
+           "demo_segments", "episode_order", "localize", "reach_masks", "replay_switches", "switch_scores"]

@@ -15,7 +15,7 @@ import click
 
 from idipsc import ir
 from idipsc.analysis.lenient import REPAIR_LENIENCY
-from idipsc.analysis.localize import MIN_SCORE, Localization, TransitionScore, localize
+from idipsc.analysis.localize import MIN_SCORE, SWITCH_REPLAY, Localization, SwitchScores, TransitionScore, localize
 from idipsc.analysis.parts import PartScore, part_scores
 from idipsc.cli.base import EXIT_NO_SOLUTION, EXIT_OK, Reporter
 from idipsc.cli.demo_options import demo_options, load_kwargs
@@ -33,7 +33,8 @@ _SOURCE_WIDTH = 48  # characters of the `to` line shown in the table
 def _score_options(f: F) -> F:
     f = click.option("--fail-under", type=click.FloatRange(0.0, 1.0), default=None, metavar="SCORE",
                      help="exit 4 when the satisfaction on the demonstrations is below SCORE")(f)
-    f = click.option("--tolerance", type=click.IntRange(0), default=3, show_default=True, metavar="K",
+    f = click.option("--switch-window", "--tolerance", "tolerance", type=click.IntRange(0), default=3,
+                     show_default=True, metavar="K",
                      help="a switch counts as caught when the policy makes it within ±K steps")(f)
     f = click.option("--min-score", type=click.FloatRange(0.0, 1.0), default=MIN_SCORE, show_default=True,
                      help="a transition predicate scoring below this is reported faulty")(f)
@@ -91,6 +92,24 @@ def format_parts(parts: Sequence[PartScore], policy: ir.Policy, sources: dict[st
     return out
 
 
+def switch_lines(sw: SwitchScores, indent: str = "  ", before: SwitchScores | None = None) -> list[str]:
+    """The switch scores, overall and per kind a → b (check, synth and repair print them); with `before`
+    (repair), the overall figures as `before → after`."""
+    def was(now: int, then: int) -> str:
+        return str(now) if before is None else f"{then} → {now}"
+
+    b = before
+    lines = [f"{indent}switches within ±{sw.window} steps (replayed {SWITCH_REPLAY}): "
+             f"{was(sw.caught, b.caught if b else 0)}/{sw.demonstrated} demonstrated switches caught, "
+             f"{was(sw.right, b.right if b else 0)}/{was(sw.predicted, b.predicted if b else 0)} "
+             "predicted switches right"]
+    for t in sw.transitions:
+        lines.append(f"{indent}  {t.source} → {t.target}{'' if b is None else ' (after)'}: caught {t.caught}/"
+                     f"{t.demonstrated}, "
+                     f"right {t.right}/{t.predicted}")
+    return lines
+
+
 def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
                   demos: Sequence[Path], parts: Sequence[PartScore] = ()) -> str:
     """The human table: one row per `to` line, then the overall scores."""
@@ -118,11 +137,13 @@ def format_report(loc: Localization, policy: ir.Policy, sources: dict[str, str],
     lenient = (f", {loc.lenient_satisfaction:.4f} forgiving switches up to {loc.leniency} steps early"
                if loc.leniency else "")
     out.append(f"satisfaction {loc.satisfaction:.4f} (always stay {loc.baseline_stay:.4f}){lenient}")
-    out.append(f"transitions within ±{loc.tolerance} steps: recall {loc.transition_recall:.3f} "
+    out.append(f"transitions within ±{loc.tolerance} steps, open loop (each example from its demonstrated "
+               f"action): recall {loc.transition_recall:.3f} "
                f"({_share(loc.caught_switches, loc.demonstrated_switches)} demonstrated switches made), "
                f"precision {loc.transition_precision:.3f} "
                f"({_share(loc.matched_policy_switches, loc.policy_switches)} of the policy's switches)")
     out.append(f"closed loop {loc.closed_loop:.4f}")
+    out.extend(switch_lines(loc.switches, indent=""))
     if loc.missing:
         listed = ", ".join(f"{m.source} → {m.target} ×{m.count}" for m in loc.missing)
         out.append(f"unexplained: {loc.unexplained} examples (switches no line can make: {listed})")
@@ -168,4 +189,4 @@ def score(policy: ir.Policy, compilation: Compilation, demo_paths: Sequence[Path
     return EXIT_OK
 
 
-__all__ = ["demo_score_options", "format_report", "report_json", "score"]
+__all__ = ["demo_score_options", "format_report", "report_json", "score", "switch_lines"]

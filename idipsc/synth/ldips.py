@@ -1,25 +1,39 @@
-"""LDIPS: a whole policy from demonstrations (one predicate per observed switch), and sketch filling."""
+"""LDIPS: a whole policy from demonstrations (one predicate per observed switch), and sketch filling.
+
+Two objectives choose the lines. `examples` (the library's default, which the paper's experiments use)
+counts examples. `switches` (what `idipsc synth` runs) is made for recordings that are long runs of one
+action and a few switches: a line is scored in switches it makes right and wrong (objective.line_events),
+every choice (which predicate, how many atoms, whether the line is worth having at all) is checked on
+demonstrations it was not fitted to (leave one file out when several files are given, else folds of
+episodes), thresholds sit in the middle of the gap between the nearest examples they must accept and
+reject, and guarded features (an empty sensor slot) are written `guard && atom`.
+"""
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import assert_never
+from typing import Literal, assert_never
 
 import numpy as np
 import numpy.typing as npt
 
 from idipsc import ir
 from idipsc.analysis import vector
+from idipsc.analysis.episodes import EpisodeOrder, episode_order
 from idipsc.analysis.lenient import SYNTH_LENIENCY, LateStays
-from idipsc.demos.examples import Examples
+from idipsc.analysis.localize import Segments, demo_segments
+from idipsc.demos.examples import Examples, IntArray
 from idipsc.domain import Domain
 from idipsc.pipeline import Compilation
 from idipsc.resources import stdlib_path
+from idipsc.synth import objective
 from idipsc.synth import params as P
 from idipsc.synth.enumerate import FeatureSet
+from idipsc.synth.objective import SWITCH_WINDOW, LineEvents
 from idipsc.synth.predicates import SynthResult, synthesize_predicate
 from idipsc.synth.render import feature_slug, fresh_name, literal, param_decl, render
 from idipsc.units import format_dim
@@ -44,6 +58,10 @@ class RuleReport:
     negatives: int
     kept: bool  # False: no predicate beat leaving the line out ("stay" there)
     timed_out: bool = False
+    # the `switches` objective only: switches on the examples it was fitted to, and on those it was not
+    fitted: LineEvents | None = None
+    held_out: LineEvents | None = None
+    margins: tuple[tuple[str, float], ...] = ()  # per threshold: its distance to the nearest example it decides
 
 
 @dataclass(frozen=True)
@@ -61,6 +79,8 @@ class Options:
     call_timeout: float | None = None  # seconds per predicate search
     jobs: int = 1
     leniency: int = SYNTH_LENIENCY  # steps before a switch whose "stay" labels do not count against it
+    objective: Literal["examples", "switches"] = "examples"
+    switch_window: int = SWITCH_WINDOW  # ±steps within which a switch counts as caught
 
     def call_deadline(self) -> float | None:
         ends = [d for d in (self.deadline, None if self.call_timeout is None
@@ -101,15 +121,20 @@ def _beats_false(res: SynthResult, neg: BoolArray, pos: BoolArray, w: FloatArray
     return total > 0 and res.score * total > float((w * neg).sum()) + _need(used, w)
 
 
-def synthesize_policy(examples: Examples, features: FeatureSet, opts: Options) -> tuple[
-        list[tuple[str, str, SynthResult]], list[RuleReport], bool]:
+def synthesize_policy(examples: Examples, features: FeatureSet, opts: Options, groups: IntArray | None = None
+                      ) -> tuple[list[tuple[str, str, SynthResult]], list[RuleReport], bool]:
     """Rules in first-match order, per source action in domain order.
+
+    With `opts.objective == "switches"` see `_Sequential`; `groups` (the demonstration file of each
+    example) then sets the validation folds (`validation_folds`).
 
     As LDIPS does, each observed switch a1 → a2 first gets a predicate of its own on all examples of a1;
     the lines are ordered by that score (the most reliable first, then domain order: a specific case such
     as Pass must come before the general Follow it lies within), and each later line is learned again on
     the examples that still reach it (no earlier line of a1 fired on them), as the policy will run it.
     """
+    if opts.objective == "switches":
+        return _Sequential(examples, features, opts, validation_folds(examples, groups)[0]).policy()
     actions = examples.domain.actions
     taken: set[str] = set()
     rules: list[tuple[str, str, SynthResult]] = []
@@ -162,6 +187,307 @@ def synthesize_policy(examples: Examples, features: FeatureSet, opts: Options) -
                                                                        for p in res.params}), dtype=np.bool_)
             reach = reach & ~fired
     return rules, reports, timed_out
+
+
+# ------------------------------------------------------------------------------- sequential objective
+def validation_folds(examples: Examples, groups: IntArray | None) -> tuple[list[npt.NDArray[np.bool_]], str]:
+    """The folds choices are checked on, and how the report names them: one per file when several files
+    are given (leave one file out), else objective.FOLDS folds of whole episodes, else none."""
+    if groups is not None and len(np.unique(groups)) > 1:
+        folds = objective.file_folds(groups)
+        return folds, f"leave-one-file-out over {len(folds)} files"
+    folds = objective.episode_folds(examples.episode)
+    if len(folds) > 1:
+        return folds, f"{len(folds)} folds of whole episodes"
+    return [], "not validated (one episode): chosen on the examples fitted to"
+
+
+@dataclass(frozen=True)
+class _Line:
+    """One candidate line, fitted on all examples, with what it does in switches."""
+
+    res: SynthResult
+    fire: npt.NDArray[np.bool_]  # its predicate on every example
+    atoms: int
+    fitted: LineEvents
+    held_out: LineEvents | None
+    margins: tuple[tuple[str, float], ...]
+
+    def merit(self) -> float:
+        """Switches gained on the data that judge it (held out when there is some), less the atoms' price."""
+        events = self.fitted if self.held_out is None else self.held_out
+        return events.gain - objective.atom_price(events.demonstrated) * self.atoms
+
+    def kept(self) -> bool:
+        events = self.fitted if self.held_out is None else self.held_out
+        return events.gain > 0 and self.merit() >= -1e-9
+
+
+class _Sequential:
+    """Lines chosen by switches (objective.line_events) and checked on data they were not fitted to.
+
+    Per source action a, as LDIPS does, every demonstrated a → b gets a line; for each, 1 … max_atoms atoms
+    are tried, each fitted with objective.switch_weights and scored on the folds it was not fitted to, and
+    the one that gains most switches there for its atoms is kept if it gains at all. Lines are then ordered
+    by what they gain (the most first), and each later one is learned again on what still reaches it.
+    """
+
+    def __init__(self, examples: Examples, features: FeatureSet, opts: Options,
+                 folds: list[npt.NDArray[np.bool_]]) -> None:
+        self.ex, self.fs, self.opts, self.folds = examples, features, opts, folds
+        self.eo: EpisodeOrder = episode_order(examples)
+        self.seg: Segments = demo_segments(examples, self.eo)
+        self.late = LateStays(examples, opts.leniency)
+        self.names: set[str] = set()
+        self.timed_out = False
+
+    def out_of_time(self) -> bool:
+        if self.opts.deadline is not None and time.monotonic() > self.opts.deadline:
+            self.timed_out = True
+        return self.timed_out
+
+    def policy(self) -> tuple[list[tuple[str, str, SynthResult]], list[RuleReport], bool]:
+        rules: list[tuple[str, str, SynthResult]] = []
+        reports: list[RuleReport] = []
+        for a in range(len(self.ex.domain.actions)):
+            if self.out_of_time():
+                break
+            got, said = self.source(a)
+            rules += got
+            reports += said
+        return rules, reports, self.timed_out
+
+    def source(self, a: int) -> tuple[list[tuple[str, str, SynthResult]], list[RuleReport]]:
+        actions = self.ex.domain.actions
+        n = len(self.ex)
+        reach = self.ex.prev == a
+        taken = np.zeros(n, dtype=np.bool_)
+        targets = [b for b in range(len(actions)) if b != a and bool((reach & (self.ex.next == b)).any())]
+        first = {b: self.line(reach, taken, a, b) for b in targets}
+        order = sorted(targets, key=lambda b: (-round(first[b].merit(), 9), b))
+        rules: list[tuple[str, str, SynthResult]] = []
+        reports: list[RuleReport] = []
+        for k, b in enumerate(order):
+            if k and self.out_of_time():
+                break
+            line = first[b] if k == 0 else self.line(reach, taken, a, b)
+            pos = reach & (self.ex.next == b)
+            kept = line.kept()
+            res = line.res
+            reports.append(RuleReport(actions[a], actions[b], res.text, res.score,
+                                      int(pos.sum()), int((reach & ~pos).sum()), kept, res.timed_out,
+                                      line.fitted, line.held_out, line.margins if kept else ()))
+            if not kept:
+                continue
+            self.names.update(p.name for p in res.params)
+            rules.append((actions[a], actions[b], res))
+            reach = reach & ~line.fire
+            taken = taken | line.fire
+        return rules, reports
+
+    def line(self, reach: npt.NDArray[np.bool_], taken: npt.NDArray[np.bool_], a: int, b: int) -> _Line:
+        """The best line a → b over 1 … max_atoms atoms (by merit, the fewer atoms on a tie)."""
+        best: _Line | None = None
+        for atoms in range(1, self.opts.max_atoms + 1):
+            if best is not None and self.out_of_time():
+                break
+            cand = self.candidate(reach, taken, a, b, atoms)
+            if best is None or cand.merit() > best.merit() + 1e-9:
+                best = cand
+        assert best is not None
+        return best
+
+    def candidate(self, reach: npt.NDArray[np.bool_], taken: npt.NDArray[np.bool_], a: int, b: int,
+                  atoms: int) -> _Line:
+        fit = self.fit(reach, np.ones(len(self.ex), dtype=np.bool_), a, b, atoms)
+        fire = self.truth(fit)
+        fitted = objective.line_events(fire, taken, self.eo, self.seg, a, b, window=self.opts.switch_window)
+        held: LineEvents | None = None
+        if self.folds:
+            held = objective.NO_EVENTS
+            for test in self.folds:
+                part = self.fit(reach, ~test, a, b, atoms)
+                held = held + objective.line_events(self.truth(part), taken, self.eo, self.seg, a, b, test,
+                                                    self.opts.switch_window)
+        pos = reach & (self.ex.next == b)
+        return _Line(fit, fire, atoms, fitted, held, _margins(fit, self.fs, pos,
+                                                                 reach & ~pos & ~self.late(a, b)))
+
+    def fit(self, reach: npt.NDArray[np.bool_], train: npt.NDArray[np.bool_], a: int, b: int,
+            atoms: int) -> SynthResult:
+        """A predicate for a → b fitted on `train`: thresholds centred in their gaps, guards added."""
+        ex = self.ex
+        pos = reach & train & (ex.next == b)
+        neg = reach & train & (ex.next != b) & ~self.late(a, b)
+        w = objective.switch_weights(self.eo, self.seg, a, pos, neg) * ex.weight
+        res = synthesize_predicate(self.fs, pos, neg, w, max_atoms=atoms,
+                                   param_prefix=_slug(ex.domain.actions[b]), taken_names=frozenset(self.names),
+                                   deadline=self.opts.call_deadline(), jobs=self.opts.jobs)
+        self.timed_out |= res.timed_out
+        return _guarded(_centred(res, self.fs, pos, neg), self.fs)
+
+    def truth(self, res: SynthResult) -> npt.NDArray[np.bool_]:
+        return np.asarray(vector.eval_expr(res.pred, self.ex, _defaults(res)), dtype=np.bool_)
+
+
+def _defaults(res: SynthResult) -> dict[str, float]:
+    return {p.name: float(p.default or 0.0) for p in res.params}
+
+
+def _atoms_of(e: ir.Expr) -> list[ir.Compare]:
+    """The threshold atoms `feature op param` of a synthesized predicate."""
+    match e:
+        case ir.Logic(left=a, right=b):
+            return _atoms_of(a) + _atoms_of(b)
+        case ir.Compare(right=ir.ParamRef()):
+            return [e]
+        case _:
+            return []
+
+
+def _depends(res: SynthResult, atom: ir.Compare, fs: FeatureSet, values: Mapping[str, float]
+             ) -> npt.NDArray[np.bool_]:
+    """Where the predicate's outcome is this atom's: it holds with the atom true and not with it false."""
+    ex = fs.examples
+    t_true = _truth(_replace_atom(res.pred, atom, ir.Const(True, ir.BOOL)), ex, values)
+    t_false = _truth(_replace_atom(res.pred, atom, ir.Const(False, ir.BOOL)), ex, values)
+    out: npt.NDArray[np.bool_] = t_true & ~t_false
+    return out
+
+
+def _replace_atom(e: ir.Expr, atom: ir.Expr, by: ir.Expr) -> ir.Expr:
+    if e is atom:
+        return by
+    if isinstance(e, ir.Logic):
+        return replace(e, left=_replace_atom(e.left, atom, by), right=_replace_atom(e.right, atom, by))
+    return e
+
+
+def _gap(values: npt.NDArray[np.float64], accept: npt.NDArray[np.bool_], reject: npt.NDArray[np.bool_],
+         op: str, theta: float) -> tuple[float, float] | None:
+    """(lo, hi): the nearest rejected example below the threshold and the nearest accepted one above it
+    (for `<` the other way round), of those it decides right; None if it decides none of them."""
+    above = op in (">", ">=")
+    with np.errstate(invalid="ignore"):
+        yes = values > theta if above else values < theta
+    ok_a, ok_r = accept & yes & ~np.isnan(values), reject & ~yes & ~np.isnan(values)
+    if not (ok_a.any() or ok_r.any()):
+        return None
+    if above:
+        lo = float(values[ok_r].max()) if ok_r.any() else -math.inf
+        hi = float(values[ok_a].min()) if ok_a.any() else math.inf
+    else:
+        lo = float(values[ok_a].max()) if ok_a.any() else -math.inf
+        hi = float(values[ok_r].min()) if ok_r.any() else math.inf
+    return lo, hi
+
+
+def _middle(lo: float, hi: float) -> float:
+    """A short decimal within a twentieth of the gap's width of its midpoint (an end infinite: a gap as
+    wide as the other end's magnitude, at least 1)."""
+    if math.isinf(lo) and math.isinf(hi):
+        return 0.0
+    if math.isinf(hi):
+        lo, hi = lo, lo + 2.0 * max(abs(lo), 1.0)
+    elif math.isinf(lo):
+        lo, hi = hi - 2.0 * max(abs(hi), 1.0), hi
+    mid = lo / 2.0 + hi / 2.0
+    for digits in range(1, 18):
+        cand = float(f"{mid:.{digits}g}")
+        if lo < cand < hi and abs(cand - mid) <= 0.05 * (hi - lo):
+            return cand
+    return mid
+
+
+def _off_examples(theta: float, lo: float, hi: float, feat: npt.NDArray[np.float64]) -> float:
+    """θ itself unless some example has that very value; then the midpoint, nearest θ, between two
+    neighbouring values inside the gap (those examples' decisions were free: none must be accepted or
+    rejected)."""
+    if not bool(np.any(feat == theta)):
+        return theta
+    inside = np.unique(feat[(feat > lo) & (feat < hi)])
+    points = np.concatenate([[lo], inside, [hi]])
+    points = points[np.isfinite(points)]
+    mids = points[:-1] / 2.0 + points[1:] / 2.0
+    mids = mids[(mids > lo) & (mids < hi) & ~np.isin(mids, feat)]
+    return float(mids[np.argmin(np.abs(mids - theta))]) if mids.size else theta
+
+
+def _atom_gap(res: SynthResult, atom: ir.Compare, fs: FeatureSet, pos: npt.NDArray[np.bool_],
+              neg: npt.NDArray[np.bool_], values: Mapping[str, float]
+              ) -> tuple[npt.NDArray[np.float64], tuple[float, float] | None]:
+    """The atom's feature values and the gap its threshold sits in: between the nearest example it must
+    accept and the nearest it must reject (of those it decides right, the other atoms as they are)."""
+    assert isinstance(atom.right, ir.ParamRef)
+    depends = _depends(res, atom, fs, values) & (pos | neg)
+    feat = np.asarray(vector.eval_expr(atom.left, fs.examples), dtype=np.float64)
+    return feat, _gap(feat, pos & depends, neg & depends, atom.op, values[atom.right.name])
+
+
+def _centred(res: SynthResult, fs: FeatureSet, pos: npt.NDArray[np.bool_], neg: npt.NDArray[np.bool_]
+             ) -> SynthResult:
+    """Every threshold moved, one after the other, to the middle of its gap (`_atom_gap`), never onto an
+    example's value: a threshold at the last demonstrated value decides the next recording by noise. No
+    example it decides right changes side, so the fit can only get better."""
+    values = _defaults(res)
+    for atom in _atoms_of(res.pred):
+        assert isinstance(atom.right, ir.ParamRef)
+        feat, gap = _atom_gap(res, atom, fs, pos, neg, values)
+        if gap is not None:
+            values[atom.right.name] = _off_examples(_middle(*gap), *gap, feat)
+    params = tuple(replace(p, default=values[p.name]) for p in res.params)
+    truth = _truth(res.pred, fs.examples, values)
+    sat = (pos & truth) | (neg & ~truth)
+    w_total = float((pos | neg).sum())
+    return replace(res, params=params, satisfied=sat,
+                   score=float(sat.sum()) / w_total if w_total else 1.0)
+
+
+def _margins(res: SynthResult, fs: FeatureSet, pos: npt.NDArray[np.bool_], neg: npt.NDArray[np.bool_]
+             ) -> tuple[tuple[str, float], ...]:
+    """Per threshold, its margin: the distance to the nearer end of its gap (infinite with no example on
+    that side)."""
+    values = _defaults(res)
+    out: list[tuple[str, float]] = []
+    for atom in _atoms_of(res.pred):
+        assert isinstance(atom.right, ir.ParamRef)
+        _, gap = _atom_gap(res, atom, fs, pos, neg, values)
+        theta = values[atom.right.name]
+        out.append((atom.right.name, math.inf if gap is None else min(theta - gap[0], gap[1] - theta)))
+    return tuple(out)
+
+
+def _guarded(res: SynthResult, fs: FeatureSet) -> SynthResult:
+    """Each atom on a feature of a guarded slot behind its guard, as the search decided it (the feature was
+    NaN, so the atom false, where the slot is empty): `g && atom`, each guard once at the head of the
+    conjunction it is needed in."""
+    if not fs.slot_guards:
+        return res
+    pred = _hoist(res.pred, fs)
+    return res if pred == res.pred else replace(res, pred=pred, text=render(pred))
+
+
+def _conjuncts(e: ir.Expr) -> list[ir.Expr]:
+    if isinstance(e, ir.Logic) and e.op == "&&":
+        return _conjuncts(e.left) + _conjuncts(e.right)
+    return [e]
+
+
+def _hoist(e: ir.Expr, fs: FeatureSet) -> ir.Expr:
+    if isinstance(e, ir.Logic) and e.op == "||":
+        return replace(e, left=_hoist(e.left, fs), right=_hoist(e.right, fs))
+    parts = [_hoist(c, fs) if isinstance(c, ir.Logic) else c for c in _conjuncts(e)]
+    guards: list[ir.Expr] = []
+    for c in parts:
+        g = fs.guard_of(c.left) if isinstance(c, ir.Compare) and isinstance(c.right, ir.ParamRef) else None
+        for one in [] if g is None else _conjuncts(g):
+            if one not in guards:
+                guards.append(one)
+    out: ir.Expr | None = None
+    for c in [*guards, *parts]:
+        out = c if out is None else ir.Logic("&&", out, c, ir.BOOL)
+    assert out is not None
+    return out
 
 
 def domain_header(domain: Domain) -> str:
@@ -331,6 +657,9 @@ def fill_sketch(comp: Compilation, text: str, examples: Examples, features: Feat
             res = synthesize_predicate(features, hpos, hneg, w, max_atoms=opts.max_atoms,
                                        param_prefix=_slug(rule.target), taken_names=frozenset(taken),
                                        deadline=opts.call_deadline(), jobs=opts.jobs)
+            if opts.objective == "switches":
+                res = _centred(res, features, hpos, hneg)
+            res = _guarded(res, features)
             timed_out |= res.timed_out
             taken.update(p.name for p in res.params)
             new_params.extend(res.params)
@@ -427,4 +756,4 @@ def _insert_params(out: str, original: str, policy: ir.Policy, root: str, new: l
 
 
 __all__ = ["Options", "RuleReport", "SketchError", "SynthOutput", "domain_header", "fill_sketch",
-           "policy_text", "synthesize_policy", "to_formula"]
+           "policy_text", "synthesize_policy", "to_formula", "validation_folds"]

@@ -45,7 +45,20 @@ def test_toy_from_scratch(tmp_path: Path) -> None:
     text = out.read_text()
     assert "to STOP when distance_to_human < stop_distance_to_human;" in text
     assert "satisfaction 1.0000" in err and "GO -> STOP" in err
+    assert "choices checked: not validated (one episode)" in err  # one file, one episode: nothing to hold out
+    assert ("switches within ±3 steps (replayed from each demonstrated switch): 48/48 demonstrated switches "
+            "caught, 48/48 predicted switches right") in err
+    assert "      switches: fitted 17/17 caught, 0 spurious; held out —" in err
     assert compile_file(out).ok
+
+
+@pytest.mark.skipif(not TOY.is_file(), reason="pips data not present")
+def test_the_examples_objective_and_the_switch_window(tmp_path: Path) -> None:
+    out = tmp_path / "toy.asp"
+    code, err = _run("synth", str(TOY), "-o", str(out), "--objective", "examples", "--switch-window", "0")
+    assert code == 0, err
+    assert "choices checked" not in err and "switches: fitted" not in err  # the library's example objective
+    assert "switches within ±0 steps" in err
 
 
 def test_socnav_jsonl_with_domain(demos: Path, tmp_path: Path) -> None:

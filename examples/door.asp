@@ -19,3 +19,7 @@ from Halt {
 from Follow, Pass {                  // one block may serve several source actions
     to GoAlone when norm(human_pos[0]) > near;
 }
+
+// What the policy guarantees in every state; `idipsc verify` proves both (docs/VERIFY.md).
+property halts_at_door: from GoAlone always to Halt when !door_open && norm(door_pos) < door_stop;
+property never_passes_far: never to Pass when norm(human_pos[0]) > near;

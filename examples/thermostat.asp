@@ -29,3 +29,9 @@ from Heat {
 from Cool {
     to Idle when window_open || temp < high - band;
 }
+
+// What it guarantees: `idipsc verify` proves these (docs/VERIFY.md) from the `assume` facts.
+assume since_switch >= 0 s;         // the clock never runs backwards
+property no_heat_with_window_open: never to Heat when window_open;
+property rests_between_switches: from Idle never to Cool when since_switch <= min_rest;
+property no_heat_when_warming: from Idle never to Heat when temp >= low && trend >= 0 s^-1;

@@ -259,7 +259,27 @@ class FromBlock:
     span: Span = field(default=NOWHERE, compare=False)
 
 
-Decl = Use | DomainDecl | ActionDecl | InputDecl | ParamDecl | FnDecl | ExternFn | FromBlock
+@dataclass(frozen=True, slots=True)
+class AssumeDecl:
+    """`assume PRED;`: a fact about the inputs that `idipsc verify` may rely on (docs/VERIFY.md)."""
+
+    pred: Expr
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class PropertyDecl:
+    """`property NAME: [from A, …] never|always to TARGET when PRED;`, a claim `idipsc verify` checks."""
+
+    name: Ident
+    sources: tuple[Ident, ...]  # empty: from every action
+    mode: str  # "never" or "always"
+    target: Ident
+    pred: Expr
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+Decl = Use | DomainDecl | ActionDecl | InputDecl | ParamDecl | FnDecl | ExternFn | FromBlock | AssumeDecl | PropertyDecl
 
 
 @dataclass(frozen=True, slots=True)

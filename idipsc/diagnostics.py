@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -21,7 +22,9 @@ CODES: dict[str, str] = {
     "syntax": "the text does not follow the grammar",
     "unknown-token": "a character or word that no token starts with",
     "bad-unit": "a unit symbol that is not known, or a malformed unit expression",
-    "bad-number": "a number literal too large for a 64-bit float",
+    "bad-number": "a number literal too large for a 64-bit float, or with more than 1000 significant digits",
+    "too-deep": "an expression nested too deeply (after `fn` inlining too): more than 3000 levels",
+    "too-large": "a program beyond a size limit: `fn` inlining grows too large, a C struct over 65535 bytes",
     # names
     "unknown-name": "a name that is not declared",
     "duplicate": "a name declared twice",
@@ -41,13 +44,35 @@ CODES: dict[str, str] = {
     "bad-extern": "an `extern fn` that no backend implements",
     # warnings
     "unreachable": "a `to` line that can never be taken",
+    # program files that cannot be read as text (exit 3, as other unreadable input files)
+    "bad-encoding": "a program file that is not UTF-8 text, reported at its first bad byte",
+    "bad-file": "a program file that is not a regular file, or larger than 512 KiB",
     # inputs other than programs
     "bad-demos": "a demonstration file that cannot be read or does not fit the domain",
     "domain-mismatch": "demonstrations of another domain than the policy's",
     "bad-pips": "a pips policy folder that cannot be read or has no .asp form",
     # tools
     "has-holes": "a program with holes where a complete program is needed",
+    # properties (`idipsc verify`, docs/VERIFY.md)
+    "vacuous": "a property whose `when` can never hold under the assumptions (a warning of `check`)",
+    "violated": "a property the policy breaks: `verify` shows a state where it does, replayed on the interpreter",
+    "unproved": "a property `verify` could neither prove nor refute: a solver limit, or an inexact encoding",
+    "internal-error": "a self-check of idipsc failed: a bug in idipsc, not in your input; please report it",
 }
+
+
+# The diagnostics that say a program *file* cannot be read, rather than what its text means: a command that
+# meets one exits 3 (docs/EXIT_CODES.md), as for any other input file it cannot read.
+INPUT_FILE_CODES = frozenset({"bad-encoding", "bad-file"})
+
+# What ends a line: `\n`, `\r\n` or a lone `\r`, the same for the lexer, every line number and the caret
+# lines below (str.splitlines would also split at \v, \f, \x1c-\x1e, \x85, \u2028 and \u2029, and shift them).
+LINE_BREAK = re.compile(r"\r\n?|\n")
+
+
+def source_lines(text: str) -> list[str]:
+    """The lines of a source text, split where the lexer counts a line break."""
+    return LINE_BREAK.split(text)
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,18 +102,30 @@ def warning(code: str, message: str, span: Span | None, *notes: str) -> Diagnost
     return Diagnostic(code, message, span, tuple(notes), Severity.WARNING)
 
 
+# A source line longer than this (machine-made, or all on one line) is shown as a window around the place:
+# a 1 MB line would otherwise be printed twice, as text and as carets.
+_CARET_LINE = 200
+
+
 def _caret(span: Span, sources: dict[str, str]) -> list[str]:
     text = sources.get(span.file)
     if text is None or span.line < 1:
         return []
-    lines = text.splitlines()
+    lines = source_lines(text)
     if span.line > len(lines):
         return []
     line = lines[span.line - 1].expandtabs(1)
     end = span.end_col if span.end_line == span.line else len(line) + 1
     width = max(1, end - span.col)
+    at = span.col - 1  # where the carets start, in the line as shown
+    if len(line) > _CARET_LINE:
+        start = max(0, at - _CARET_LINE // 4)
+        shown = line[start:start + _CARET_LINE]
+        at -= start - (1 if start else 0)
+        width = max(1, min(width, len(shown) - (at - (1 if start else 0))))
+        line = ("…" if start else "") + shown + ("…" if start + _CARET_LINE < len(line) else "")
     gutter = f"{span.line:>4} | "
-    return [gutter + line, " " * (len(gutter) + span.col - 1) + "^" * width]
+    return [gutter + line, " " * (len(gutter) + at) + "^" * width]
 
 
 def render(diag: Diagnostic, sources: dict[str, str]) -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal, cast
@@ -10,14 +9,31 @@ from typing import Literal, cast
 from idipsc import ast, ir
 from idipsc.diagnostics import Diagnostic, error, warning
 from idipsc.domain import Domain, InputSpec
+from idipsc.parse import MAX_DEPTH
 from idipsc.prims import PRIMS
-from idipsc.resolve import Resolved, Symbol
+from idipsc.resolve import Resolved, Symbol, suggest
 from idipsc.span import Span
 from idipsc.unitexpr import DimTemplate, template_of, unit_from_text
-from idipsc.units import ANGLE, DIMENSIONLESS, Dim, format_dim
+from idipsc.units import ANGLE, DIMENSIONLESS, EXPONENT_LIMIT, MAX_DIGITS, Dim, exact_decimal, format_dim, si_value
 
 _CMP = ("<", "<=", ">", ">=", "==", "!=")
 _ARITH = ("+", "-", "*", "/")
+
+# `fn` helpers are inlined, and a helper that calls another twice doubles at each level: 40 levels would
+# be 2^40 nodes. Past either bound, `too-large` at the call (the examples and the stdlib need a few hundred
+# steps and nodes): inlining may take MAX_INLINE_STEPS checking steps in all (each is a few tens of µs),
+# and neither one inlined body nor the rules that call helpers together may hold more than MAX_IR_NODES IR
+# nodes counted as a tree, which is how the interpreter and the printers walk them.
+MAX_INLINE_STEPS = 100_000
+MAX_IR_NODES = 1_000_000
+
+
+class _Overflow(Exception):
+    """A limit was passed while lowering one rule or helper: its diagnostic, and nothing more of it."""
+
+    def __init__(self, diagnostic: Diagnostic) -> None:
+        super().__init__(diagnostic.message)
+        self.diagnostic = diagnostic
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +80,19 @@ class _Checker:
         self.inlining: list[str] = []
         self.sigs: dict[str, tuple[tuple[SigType, ...], SigType] | None] = {}
         self._concrete: dict[int, ir.Type | None] = {}
+        # Lookups that must not scan: a 4,000-term sum asks has_hole at every `+`, every `??` and param
+        # reference looks its parameter up.
+        self._holes: dict[int, bool] = {}  # id of an AST node (alive as long as the module) → holds a `??`
+        self.param_by_name: dict[str, ir.Param] = {}
+        self.hole_by_span: dict[Span, ir.Param] = {}
+        # Bounds: how deep `expr` recurses, where inlining started, and what it has cost.
+        self.level = 0
+        self.call_sites: list[Span] = []  # the span of each call on the inlining stack, outermost first
+        self.inline_steps = 0
+        self.rule_nodes = 0  # the tree sizes of the predicates of the rules that call helpers, so far
+        self.inlines = 0  # helper bodies inlined so far
+        self.exhausted = False  # an inlining bound was passed and reported: no more inlining
+        self._shape: dict[int, tuple[int, int, ir.Expr]] = {}  # id of an IR node → (height, tree size, node)
 
     # ------------------------------------------------------------------ helpers
     def report(self, d: Diagnostic) -> None:
@@ -132,7 +161,7 @@ class _Checker:
                 continue
             dim = tmpl.fixed
             if isinstance(decl.default, ast.Hole):
-                self.params.append(ir.Param(sym.name, dim, None, decl.span))
+                self.add_param(ir.Param(sym.name, dim, None, decl.span))
                 continue
             value = self.constant(decl.default, {})
             if value is None:
@@ -145,7 +174,13 @@ class _Checker:
                                   f"default is in {format_dim(value.type.dim)}", decl.default.span,
                                   f"write the default with a unit of dimension {format_dim(dim)}"))
                 continue
-            self.params.append(ir.Param(sym.name, dim, value.value, decl.span))
+            self.add_param(ir.Param(sym.name, dim, value.value, decl.span))
+
+    def add_param(self, param: ir.Param) -> None:
+        self.params.append(param)
+        self.param_by_name[param.name] = param
+        if param.anonymous:
+            self.hole_by_span[param.span] = param
 
     def constant(self, e: ast.Expr, env: dict[str, ir.Expr]) -> ir.Const | None:
         low = self.expr(e, env, None)
@@ -158,11 +193,54 @@ class _Checker:
 
     # ------------------------------------------------------------------ expressions
     def expr(self, e: ast.Expr, env: dict[str, ir.Expr], expected: ir.Type | None) -> ir.Expr | None:
+        """Lower one expression. The parser bounds the depth of the text; inlining `fn` bodies adds theirs,
+        so the depth is bounded here too, and so is the work inlining does."""
+        self.level += 1
+        try:
+            if self.level > MAX_DEPTH:
+                raise _Overflow(self.too_deep(e.span))
+            if self.inlining:
+                self.inline_steps += 1
+                if self.inline_steps > MAX_INLINE_STEPS:
+                    raise _Overflow(self.too_large(e.span, f"more than {MAX_INLINE_STEPS} steps"))
+            low = self.lower_expr(e, env, expected)
+        finally:
+            self.level -= 1
+        if low is not None and not low.type.dim.within_limits():
+            self.report(error("too-large", f"the dimension of this expression, {format_dim(low.type.dim)}, has "
+                              f"exponents of {EXPONENT_LIMIT} or more", e.span))
+            return None
+        return low
+
+    def outer_call(self, span: Span) -> tuple[Span, str]:
+        """Where to report a limit passed while inlining: the outermost call, and the helpers it went through."""
+        if not self.call_sites:
+            return span, ""
+        names = self.inlining
+        shown = names if len(names) <= 6 else [*names[:3], "…", *names[-2:]]
+        return self.call_sites[0], " -> ".join(shown) + ("" if len(names) <= 6 else f" ({len(names)} helpers)")
+
+    def too_deep(self, span: Span) -> Diagnostic:
+        site, chain = self.outer_call(span)
+        if not chain:
+            return error("too-deep", f"this expression nests more than {MAX_DEPTH} levels deep", span)
+        return error("too-deep", f"inlining {self.inlining[0]}() here nests expressions more than {MAX_DEPTH} "
+                     "levels deep", site, f"through {chain}", "fn helpers are inlined: their bodies nest "
+                     "inside each other")
+
+    def too_large(self, span: Span, what: str) -> Diagnostic:
+        self.exhausted = True
+        site, chain = self.outer_call(span)
+        return error("too-large", f"inlining {self.inlining[0] if self.inlining else 'fn'}() here takes {what}",
+                     site, *([f"through {chain}"] if chain else []),
+                     "fn helpers are inlined at every call: one that calls another twice doubles at each "
+                     "level")
+
+    def lower_expr(self, e: ast.Expr, env: dict[str, ir.Expr], expected: ir.Type | None) -> ir.Expr | None:
         match e:
             case ast.Num(text=text, unit=unit, span=span):
-                value = Fraction(text)
                 if unit is None:
-                    return self.literal(value, DIMENSIONLESS, span)
+                    return self.literal(text, Fraction(1), DIMENSIONLESS, span)
                 u_span = Span(span.file, span.end_line, max(span.col, span.end_col - len(unit)), span.end_line,
                               span.end_col)
                 u, diag = unit_from_text(unit, u_span)
@@ -170,7 +248,7 @@ class _Checker:
                     self.report(diag)
                     return None
                 assert u is not None
-                return self.literal(u.scale * value, u.dim, span)
+                return self.literal(text, u.scale, u.dim, span)
             case ast.Bool(value=value, span=span):
                 return ir.Const(value, ir.BOOL, span)
             case ast.Paren(expr=inner):
@@ -214,10 +292,14 @@ class _Checker:
                 return self.index(inner, index, span, env)
         raise AssertionError(e)
 
-    def literal(self, si_value: Fraction, dim: Dim, span: Span) -> ir.Const | None:
+    def literal(self, text: str, scale: Fraction, dim: Dim, span: Span) -> ir.Const | None:
         try:
-            value = float(si_value)  # rounded once, to the nearest double
-        except OverflowError:
+            value = si_value(text, scale)  # the exact value times the exact scale, rounded once
+        except ValueError:
+            self.report(error("bad-number", f"this number has more than {MAX_DIGITS} significant digits", span,
+                              "a 64-bit float keeps about 17"))
+            return None
+        if value is None:
             self.report(error("bad-number", "this number is too large for a 64-bit float", span,
                               "the largest finite value is about 1.8e308"))
             return None
@@ -227,13 +309,30 @@ class _Checker:
              expected: ir.Type | None) -> tuple[ir.Expr | None, ir.Expr | None]:
         """Lower two operands whose types must agree: the side with a hole in it is lowered second, expecting
         the other side's type, so that `norm(p) * ?? < 2 m` and `sqrt(??) < 1 m` infer their hole."""
-        if _has_hole(a) and not _has_hole(b):
+        if self.has_hole(a) and not self.has_hole(b):
             lb = self.expr(b, env, expected)
             la = self.expr(a, env, lb.type if lb is not None else expected)
             return la, lb
         la = self.expr(a, env, expected)
-        lb = self.expr(b, env, la.type if la is not None and _has_hole(b) else expected)
+        lb = self.expr(b, env, la.type if la is not None and self.has_hole(b) else expected)
         return la, lb
+
+    def has_hole(self, e: ast.Expr) -> bool:
+        """Whether a `??` stands anywhere in `e` (outside `fn` bodies, which are typed at their calls).
+        Memoized for every node below `e`, so that asking at each level of a long chain stays linear."""
+        memo = self._holes
+        stack: list[tuple[ast.Expr, bool]] = [(e, False)]
+        while stack:
+            node, children_done = stack.pop()
+            if id(node) in memo:
+                continue
+            kids = _operands(node)
+            if children_done:
+                memo[id(node)] = isinstance(node, ast.Hole) or any(memo[id(k)] for k in kids)
+            else:
+                stack.append((node, True))
+                stack.extend((k, False) for k in kids if id(k) not in memo)
+        return memo[id(e)]
 
     def hole(self, span: Span, expected: ir.Type | None) -> ir.Expr | None:
         if expected is None:
@@ -249,18 +348,18 @@ class _Checker:
         if expected.kind == "vec":
             self.report(error("uninferable-hole", "a `??` stands for a number or a predicate, not a vector", span))
             return None
-        for p in self.params:
-            if p.anonymous and p.span == span:
-                if p.dim != expected.dim:
-                    self.report(error("uninferable-hole", "this `??` would need two dimensions: "
-                                      f"{format_dim(p.dim)} and {format_dim(expected.dim)}", span,
-                                      "a generic `fn` uses it at two dimensions; declare a named param instead"))
-                    return None
-                return ir.ParamRef(p.name, ir.Type("num", p.dim), span)
-        name = f"hole{sum(p.anonymous for p in self.params) + 1}"
-        while name in self.r.symbols or any(p.name == name for p in self.params):
+        p = self.hole_by_span.get(span)
+        if p is not None:
+            if p.dim != expected.dim:
+                self.report(error("uninferable-hole", "this `??` would need two dimensions: "
+                                  f"{format_dim(p.dim)} and {format_dim(expected.dim)}", span,
+                                  "a generic `fn` uses it at two dimensions; declare a named param instead"))
+                return None
+            return ir.ParamRef(p.name, ir.Type("num", p.dim), span)
+        name = f"hole{len(self.hole_by_span) + 1}"
+        while name in self.r.symbols or name in self.param_by_name:
             name += "_"
-        self.params.append(ir.Param(name, expected.dim, None, span, anonymous=True))
+        self.add_param(ir.Param(name, expected.dim, None, span, anonymous=True))
         return ir.ParamRef(name, ir.Type("num", expected.dim), span)
 
     def name(self, name: str, span: Span, env: dict[str, ir.Expr]) -> ir.Expr | None:
@@ -269,10 +368,9 @@ class _Checker:
             return bound
         sym = self.r.symbols.get(name)
         if sym is None:
-            known = [*env, *self.r.symbols]
-            close = difflib.get_close_matches(name, known, n=1)
+            close = suggest(name, [*env, *self.r.symbols])
             self.report(error("unknown-name", f"unknown name {name!r}", span,
-                              *([f"did you mean {close[0]!r}?"] if close else [])))
+                              *([f"did you mean {close!r}?"] if close else [])))
             return None
         match sym.kind:
             case "input":
@@ -287,9 +385,9 @@ class _Checker:
                     return None
                 return ir.InputRef(name, None, t, span)
             case "param":
-                for p in self.params:
-                    if p.name == name:
-                        return ir.ParamRef(name, ir.Type("num", p.dim), span)
+                p = self.param_by_name.get(name)
+                if p is not None:
+                    return ir.ParamRef(name, ir.Type("num", p.dim), span)
                 return None  # its declaration had an error, already reported
             case "action" | "fn" | "extern":
                 what = {"action": "an action", "fn": "a function", "extern": "a function"}[sym.kind]
@@ -424,7 +522,12 @@ class _Checker:
         return (hole, known) if hole_left else (known, hole)
 
     def power(self, left: ast.Expr, right: ast.Expr, span: Span, env: dict[str, ir.Expr]) -> ir.Expr | None:
-        k = _rational(right)
+        try:
+            k = _rational(right)
+        except _Unbounded:
+            self.report(error("bad-exponent", "the exponent of `^` is too large", right.span,
+                              f"its numerator and denominator must be below {EXPONENT_LIMIT}"))
+            return None
         if k is None:
             self.report(error("bad-exponent", "the exponent of `^` must be a constant number", right.span,
                               "e.g. x ^ 2, x ^ -1, x ^ (1/2)"))
@@ -442,12 +545,11 @@ class _Checker:
              expected: ir.Type | None) -> ir.Expr | None:
         sym = self.r.symbols.get(func)
         if sym is None or sym.kind not in ("fn", "extern"):
-            close = difflib.get_close_matches(func, [s.name for s in self.r.symbols.values()
-                                                     if s.kind in ("fn", "extern")], n=1)
+            close = suggest(func, [s.name for s in self.r.symbols.values() if s.kind in ("fn", "extern")])
             what = "unknown function" if sym is None else f"{func!r} is {'an' if sym.kind == 'input' else 'a'} " \
                    f"{sym.kind}, not a function; unknown function"
             self.report(error("unknown-name", f"{what} {func!r}", span,
-                              *([f"did you mean {close[0]!r}?"] if close else [])))
+                              *([f"did you mean {close!r}?"] if close else [])))
             return None
         sig = self.signature(sym)
         if sig is None:
@@ -527,12 +629,19 @@ class _Checker:
                 self.report(error("recursive-fn", f"fn {sym.name!r} {how}", span,
                                   "fn helpers are inlined, so they cannot be recursive"))
             return None
+        if self.exhausted:  # the inlining budget is spent and reported: the program has an error already
+            return None
+        self.inlines += 1
         self.inlining.append(sym.name)
+        self.call_sites.append(span)
         try:
             env = {p.name.name: a for p, a in zip(decl.params, args, strict=True)}
             body = self.expr(decl.body, env, rtype)
+            if body is not None:
+                self.bound_inlined(body, span)
         finally:
             self.inlining.pop()
+            self.call_sites.pop()
         if body is None:
             return None
         if body.type != rtype:
@@ -540,6 +649,34 @@ class _Checker:
                               f"fn {sym.name!r} returns {body.type}, but its signature says {rtype}", decl.body.span))
             return None
         return body
+
+    def bound_inlined(self, body: ir.Expr, span: Span) -> None:
+        """Check an inlined body against the limits. Its arguments are shared, not copied, so the IR is a
+        DAG whose tree (what the interpreter and the printers walk) can be far larger and deeper than the
+        work that built it: `twice(twice(…(x)))` doubles at each level with three steps each."""
+        height, size = self.shape(body)
+        if self.level + height > MAX_DEPTH:
+            raise _Overflow(self.too_deep(span))
+        if size > MAX_IR_NODES:
+            raise _Overflow(self.too_large(span, f"more than {MAX_IR_NODES} nodes"))
+
+    def shape(self, e: ir.Expr) -> tuple[int, int]:
+        """(height, tree size) of an IR expression, memoized per node so that a DAG costs its node count."""
+        memo = self._shape
+        stack: list[tuple[ir.Expr, bool]] = [(e, False)]
+        while stack:
+            node, children_done = stack.pop()
+            if id(node) in memo:
+                continue
+            kids = ir_children(node)
+            if children_done:
+                height = 1 + max((memo[id(k)][0] for k in kids), default=0)
+                memo[id(node)] = (height, 1 + sum(memo[id(k)][1] for k in kids), node)  # node: keep its id
+            else:
+                stack.append((node, True))
+                stack.extend((k, False) for k in kids if id(k) not in memo)
+        height, size, _node = memo[id(e)]
+        return height, size
 
     def check_fn_bodies(self) -> None:
         """Check every non-generic `fn` once, so errors show even in helpers nobody calls."""
@@ -551,7 +688,10 @@ class _Checker:
                 continue
             args: list[ir.Expr] = [ir.InputRef(f"<{p.name.name}>", None, ir.Type(s.kind, s.dim.fixed), p.span)
                                    for p, s in zip(decl.params, sig[0], strict=True)]
-            self.inline(sym, args, ir.Type(sig[1].kind, sig[1].dim.fixed), decl.span)
+            try:
+                self.inline(sym, args, ir.Type(sig[1].kind, sig[1].dim.fixed), decl.span)
+            except _Overflow as exc:
+                self.report(exc.diagnostic)
 
     # ------------------------------------------------------------------ the policy
     def rules(self) -> list[ir.Rule]:
@@ -562,9 +702,21 @@ class _Checker:
                 if not isinstance(decl, ast.FromBlock):
                     continue
                 for rule in decl.rules:
-                    pred = self.expr(rule.pred, {}, ir.BOOL)
+                    inlines_before = self.inlines
+                    try:
+                        pred = self.expr(rule.pred, {}, ir.BOOL)
+                    except _Overflow as exc:
+                        self.report(exc.diagnostic)
+                        continue
                     if pred is None:
                         continue
+                    if self.inlines != inlines_before:  # else its tree is no larger than its text
+                        self.rule_nodes += self.shape(pred)[1]
+                    if self.rule_nodes > MAX_IR_NODES:
+                        self.report(error("too-large", f"with this rule the policy holds more than {MAX_IR_NODES} "
+                                          "IR nodes once its fn helpers are inlined", rule.span,
+                                          "fn helpers are inlined at every call"))
+                        return out
                     if pred.type.kind != "bool":
                         self.report(error("type-mismatch", f"a `when` predicate must be bool, not {pred.type}",
                                           rule.pred.span))
@@ -583,6 +735,51 @@ class _Checker:
                             settled.setdefault(src.name, rule.span)
         return out
 
+    # ------------------------------------------------------------------ claims for `idipsc verify`
+    def claims(self) -> tuple[list[ir.Property], list[ir.Assumption]]:
+        """Every `property` and `assume` of every module, in file order, checked as `when` predicates are."""
+        props: list[ir.Property] = []
+        assumptions: list[ir.Assumption] = []
+        for module in self.r.modules:
+            for decl in module.decls:
+                if not isinstance(decl, ast.AssumeDecl | ast.PropertyDecl):
+                    continue
+                pred = self.claim_pred(decl)
+                if pred is None:
+                    continue
+                if isinstance(decl, ast.AssumeDecl):
+                    assumptions.append(ir.Assumption(pred, decl.span.line, decl.span))
+                    continue
+                sources = tuple(s.name for s in decl.sources) or tuple(self.r.actions)
+                mode = cast(Literal["never", "always"], decl.mode)
+                props.append(ir.Property(decl.name.name, mode, sources, decl.target.name, pred, decl.span.line,
+                                         decl.span))
+        return props, assumptions
+
+    def claim_pred(self, decl: ast.AssumeDecl | ast.PropertyDecl) -> ir.Expr | None:
+        what = "an assumption" if isinstance(decl, ast.AssumeDecl) else f"property {decl.name.name!r}"
+        # A claim with a hole would be a sketch of a claim: nothing could fill it, and verify needs it whole.
+        if self.has_hole(decl.pred):
+            self.report(error("has-holes", f"{what} cannot have a hole (`??`)", decl.pred.span,
+                              "write the whole condition; holes are for `to` lines"))
+            return None
+        holes = (len(self.pred_hole_ids), len(self.hole_by_span))
+        try:
+            pred = self.expr(decl.pred, {}, ir.BOOL)
+        except _Overflow as exc:
+            self.report(exc.diagnostic)
+            return None
+        if pred is None:
+            return None
+        if pred.type.kind != "bool":
+            self.report(error("type-mismatch", f"the condition of {what} must be bool, not {pred.type}",
+                              decl.pred.span))
+            return None
+        if (len(self.pred_hole_ids), len(self.hole_by_span)) != holes:  # a hole inside a `fn` it calls
+            self.report(error("has-holes", f"{what} calls a `fn` that has a hole (`??`)", decl.pred.span))
+            return None
+        return pred
+
 
 def _strip(e: ast.Expr) -> ast.Expr:
     while isinstance(e, ast.Paren):
@@ -590,36 +787,56 @@ def _strip(e: ast.Expr) -> ast.Expr:
     return e
 
 
-def _has_hole(e: ast.Expr) -> bool:
-    """Whether a `??` stands anywhere in `e` (outside `fn` bodies, which are typed at their calls)."""
-    stack = [e]
-    while stack:
-        match stack.pop():
-            case ast.Hole():
-                return True
-            case ast.Paren(expr=x) | ast.UnOp(operand=x) | ast.Field(expr=x):
-                stack.append(x)
-            case ast.BinOp(left=x, right=y) | ast.VecLit(x=x, y=y) | ast.Index(expr=x, index=y):
-                stack += [x, y]
-            case ast.Call(args=args):
-                stack += args
-            case ast.Num() | ast.Bool() | ast.Name():
-                pass
-    return False
+def _operands(e: ast.Expr) -> tuple[ast.Expr, ...]:
+    """The subexpressions of an expression node."""
+    match e:
+        case ast.Paren(expr=x) | ast.UnOp(operand=x) | ast.Field(expr=x):
+            return (x,)
+        case ast.BinOp(left=x, right=y) | ast.VecLit(x=x, y=y) | ast.Index(expr=x, index=y):
+            return (x, y)
+        case ast.Call(args=args):
+            return args
+    return ()
+
+
+def ir_children(e: ir.Expr) -> tuple[ir.Expr, ...]:
+    """The operands of an IR node."""
+    match e:
+        case ir.Neg(operand=x) | ir.Not(operand=x) | ir.Component(operand=x) | ir.Pow(base=x):
+            return (x,)
+        case ir.Arith(left=x, right=y) | ir.Compare(left=x, right=y) | ir.Logic(left=x, right=y):
+            return (x, y)
+        case ir.MakeVec(x=x, y=y):
+            return (x, y)
+        case ir.Prim(args=args):
+            return args
+    return ()
+
+
+class _Unbounded(Exception):
+    """An exponent whose numerator or denominator reaches EXPONENT_LIMIT."""
 
 
 def _rational(e: ast.Expr) -> Fraction | None:
-    """A constant exponent: a plain number, negated, parenthesized, or a quotient of those."""
+    """A constant exponent: a plain number, negated, parenthesized, or a quotient of those; None if it is
+    not one (or divides by zero). Raises _Unbounded for one too large to be a dimension's exponent."""
     e = _strip(e)
     match e:
         case ast.Num(text=text, unit=None):
-            return Fraction(text)
+            k = exact_decimal(text)
+            if k is None:
+                raise _Unbounded(text)
+            return k
         case ast.UnOp(op="-", operand=inner):
             k = _rational(inner)
             return None if k is None else -k
         case ast.BinOp(op="/", left=a, right=b):
             ka, kb = _rational(a), _rational(b)
-            return None if ka is None or kb is None or kb == 0 else ka / kb
+            if ka is None or kb is None or kb == 0:
+                return None
+            if abs((ka / kb).numerator) >= EXPONENT_LIMIT or (ka / kb).denominator >= EXPONENT_LIMIT:
+                raise _Unbounded(f"{ka}/{kb}")
+            return ka / kb
     return None
 
 
@@ -630,9 +847,11 @@ def lower(resolved: Resolved) -> Lowered:
     c.param_decls()
     c.check_fn_bodies()
     rules = c.rules()
+    properties, assumptions = c.claims()
     diags = c.diags
     if any(d.is_error for d in [*resolved.diagnostics, *diags]):
         return Lowered(None, diags, c.pred_holes)
     domain = Domain(resolved.domain_name, tuple(resolved.actions), tuple(inputs))
     path = resolved.root.path if resolved.root is not None else "<string>"
-    return Lowered(ir.Policy(domain, tuple(c.params), tuple(rules), path), diags, c.pred_holes)
+    policy = ir.Policy(domain, tuple(c.params), tuple(rules), path, tuple(properties), tuple(assumptions))
+    return Lowered(policy, diags, c.pred_holes)

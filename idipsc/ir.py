@@ -177,13 +177,44 @@ class Rule:
 
 
 @dataclass(frozen=True, slots=True)
+class Property:
+    """`property NAME: [from A, …] never|always to TARGET when PRED;` (docs/VERIFY.md).
+
+    `sources` are the actions listed, or every action when the property lists none. From each, in every
+    state where `pred` holds (and the assumptions do), the next action is never / always `target`.
+    """
+
+    name: str
+    mode: Literal["never", "always"]
+    sources: tuple[str, ...]
+    target: str
+    pred: Expr
+    line: int
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Assumption:
+    """`assume PRED;`: a fact about the inputs that `idipsc verify` may rely on."""
+
+    pred: Expr
+    line: int
+    span: Span = field(default=NOWHERE, compare=False)
+
+
+@dataclass(frozen=True, slots=True)
 class Policy:
-    """A whole checked program: its domain, parameters and transition rules in file order."""
+    """A whole checked program: its domain, parameters and transition rules in file order.
+
+    Its properties and assumptions do not change what it does, so they take no part in equality.
+    """
 
     domain: Domain
     params: tuple[Param, ...]
     rules: tuple[Rule, ...]
     path: str = field(default="<string>", compare=False)
+    properties: tuple[Property, ...] = field(default=(), compare=False)
+    assumptions: tuple[Assumption, ...] = field(default=(), compare=False)
 
     def rules_from(self, action: str) -> tuple[Rule, ...]:
         return tuple(r for r in self.rules if r.source == action)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import functools
 import threading
 from typing import Any, cast
@@ -10,9 +11,18 @@ from lark import Lark, Token
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from idipsc import ast
-from idipsc.diagnostics import Diagnostic, ProgramError, error
+from idipsc.diagnostics import LINE_BREAK, Diagnostic, ProgramError, error
 from idipsc.resources import grammar_text
 from idipsc.span import Span
+
+# The deepest a syntax tree may nest (its height: each operator of a chain, each parenthesis, each `-` or
+# `!` is one level). Every later pass (checking, printing, comparing, the interpreter, the backends) walks
+# trees recursively, a few Python frames a level, within idipsc.recursion's limit of 20,000 frames; 3,000
+# levels leave room for that, and for dataclass equality, which also recurses in C. Past it: `too-deep`.
+MAX_DEPTH = 3000
+# The most elements an array input may have. Indices are constants, so a policy reads a handful; the bound
+# keeps sizes printable and allocatable (and no C compiler takes a struct member of 10^20 doubles).
+MAX_ARRAY_SIZE = 65_535
 
 KEYWORDS = frozenset(
     ("use", "domain", "action", "input", "param", "fn", "extern", "from", "to", "when", "true", "false",
@@ -105,22 +115,42 @@ def _parser() -> Lark:
     )
 
 
+class Lines:
+    """Line and column (from 1) of each offset of a text, where `\n`, `\r\n` and a lone `\r` each end a
+    line. lark counts only `\n`; positions come from here, so all three give the same line numbers."""
+
+    def __init__(self, text: str) -> None:
+        self.starts = [0, *(m.end() for m in LINE_BREAK.finditer(text))]
+
+    def at(self, pos: int) -> tuple[int, int]:
+        i = bisect.bisect_right(self.starts, pos) - 1
+        return i + 1, pos - self.starts[i] + 1
+
+    def start_of_line(self, pos: int) -> int:
+        return self.starts[bisect.bisect_right(self.starts, pos) - 1]
+
+    def span(self, file: str, start: int, end: int) -> Span:
+        (line, col), (end_line, end_col) = self.at(start), self.at(end)
+        return Span(file, line, col, end_line, end_col, start, end)
+
+
 class _SpanMaker:
-    def __init__(self, file: str) -> None:
+    def __init__(self, file: str, text: str) -> None:
         self.file = file
+        self.lines = Lines(text)
 
     def token(self, tok: Token) -> Span:
-        line = tok.line or 0
-        col = tok.column or 0
-        return Span(
-            self.file,
-            line,
-            col,
-            tok.end_line or line,
-            tok.end_column or col + len(tok),
-            tok.start_pos or 0,
-            tok.end_pos or 0,
-        )
+        start = tok.start_pos or 0
+        end = tok.end_pos if tok.end_pos is not None else start + len(tok)
+        return self.lines.span(self.file, start, end)
+
+
+class _TooDeep(Exception):
+    """Raised from a reduction that nests past MAX_DEPTH: the parse stops there, with this diagnostic."""
+
+    def __init__(self, diagnostic: Diagnostic) -> None:
+        super().__init__(diagnostic.message)
+        self.diagnostic = diagnostic
 
 
 # Tokens that carry a value; the others (keywords, punctuation) only delimit and are dropped, except the
@@ -138,9 +168,10 @@ class _Builder:
     parse): each node's span runs from its first token to its last, keywords and `;` included.
     """
 
-    def __init__(self, file: str) -> None:
-        self.s = _SpanMaker(file)
+    def __init__(self, file: str, text: str) -> None:
+        self.s = _SpanMaker(file, text)
         self.errors: list[Diagnostic] = []
+        self.height: dict[int, int] = {}  # id of each node built → the height of its subtree
 
     def _not_keyword(self, tok: Token) -> None:
         # The contextual lexer reads a keyword as a name where no keyword fits (`param when: …`); refuse it.
@@ -152,7 +183,18 @@ class _Builder:
         keep = _OPERATOR_TOKENS if rule in _OPERATOR_RULES else _VALUE_TOKENS
         parts = [c for c in children
                  if not isinstance(c, Token) or c.type in _VALUE_TOKENS or c.type in keep]
-        return method(self, self._span(children), parts)
+        node = method(self, self._span(children), parts)
+        # Heights are counted bottom-up as lark reduces, so the first node past the limit stops the parse
+        # before anything deeper is built (a 100,000-level chain costs 3,000 reductions, not 100,000).
+        height = 1 + max((self.height.get(id(c), 0) for c in children if c is not None and not isinstance(c, str)),
+                         default=0)
+        self.height[id(node)] = height
+        if height > MAX_DEPTH:
+            raise _TooDeep(error("too-deep", f"this expression nests more than {MAX_DEPTH} levels deep",
+                                 self._span(children),
+                                 "each operator of a chain, each parenthesis and each unary `-` or `!` is a level",
+                                 "split it, e.g. into several `to` lines"))
+        return node
 
     def _span(self, children: list[Any]) -> Span:
         # From the first child's start to the last child's end; placeholders (None) and the exponent text
@@ -201,7 +243,16 @@ class _Builder:
 
     def input_decl(self, span: Span, children: list[Any]) -> ast.InputDecl:
         size = next((c for c in children if isinstance(c, Token) and c.type == "INT"), None)
-        return ast.InputDecl(children[0], None if size is None else int(size), children[-1], span)
+        return ast.InputDecl(children[0], None if size is None else self._array_size(size), children[-1], span)
+
+    def _array_size(self, tok: Token) -> int:
+        digits = str(tok).lstrip("0") or "0"
+        # Compare digit counts first: int() refuses a string of more than 4,300 digits (a ValueError).
+        if len(digits) > len(str(MAX_ARRAY_SIZE)) or int(digits) > MAX_ARRAY_SIZE:
+            self.errors.append(error("bad-index", f"an input array has at most {MAX_ARRAY_SIZE} elements",
+                                     self.s.token(tok)))
+            return MAX_ARRAY_SIZE
+        return int(digits)
 
     def param_decl(self, span: Span, children: list[Any]) -> ast.ParamDecl:
         name, unit, default = children
@@ -228,6 +279,23 @@ class _Builder:
 
     def rule(self, span: Span, children: list[Any]) -> ast.Rule:
         return ast.Rule(children[0], children[1], span)
+
+    # --- claims for `idipsc verify`
+    def assume_decl(self, span: Span, children: list[Any]) -> ast.AssumeDecl:
+        return ast.AssumeDecl(children[0], span)
+
+    def property_decl(self, span: Span, children: list[Any]) -> ast.PropertyDecl:
+        name, sources, mode, target, pred = children
+        return ast.PropertyDecl(name, sources or (), mode, target, pred, span)
+
+    def property_sources(self, span: Span, children: list[ast.Ident]) -> tuple[ast.Ident, ...]:
+        return tuple(children)
+
+    def never_mode(self, span: Span, children: list[Any]) -> str:
+        return "never"
+
+    def always_mode(self, span: Span, children: list[Any]) -> str:
+        return "always"
 
     # --- types and units
     def num_type(self, span: Span, children: list[Any]) -> ast.NumType:
@@ -313,11 +381,17 @@ def _expected(names: set[str] | frozenset[str]) -> str:
     return ", ".join(shown)
 
 
+def _position(exc: UnexpectedInput, text: str) -> int:
+    """The offset lark reports the error at (the end of the text if it gives none)."""
+    pos = exc.token.start_pos if isinstance(exc, UnexpectedToken) else exc.pos_in_stream
+    return pos if isinstance(pos, int) and 0 <= pos <= len(text) else len(text)
+
+
 def _syntax_diagnostic(exc: UnexpectedInput, file: str, text: str) -> Diagnostic:
-    line = exc.line if isinstance(exc.line, int) and exc.line > 0 else text.count("\n") + 1
-    col = exc.column if isinstance(exc.column, int) and exc.column > 0 else 1
+    lines = Lines(text)
+    pos = _position(exc, text)
+    line, col = lines.at(pos)
     if isinstance(exc, UnexpectedCharacters):
-        pos = exc.pos_in_stream if isinstance(exc.pos_in_stream, int) else 0
         char = text[pos] if 0 <= pos < len(text) else "?"
         span = Span(file, line, col, line, col + 1, pos, pos + 1)
         return error("unknown-token", f"unexpected character {char!r}", span,
@@ -325,35 +399,35 @@ def _syntax_diagnostic(exc: UnexpectedInput, file: str, text: str) -> Diagnostic
     if isinstance(exc, UnexpectedToken):
         tok = exc.token
         width = max(1, len(str(tok))) if tok.type != "$END" else 1
-        span = Span(file, line, col, line, col + width)
+        span = Span(file, line, col, line, col + width, pos, pos + width)
         expected = set(exc.expected)
         notes = [f"expected {_expected(expected)}"]
         if "SEMICOLON" in expected:
-            end = _end_of_code_before(text, tok.start_pos if isinstance(tok.start_pos, int) else len(text))
+            end = _end_of_code_before(text, lines, pos)
             if end is not None and end[0] < line:  # the `;` is missing at the end of an earlier line
                 return error("syntax", "missing ';'", Span(file, end[0], end[1], end[0], end[1] + 1),
                              f"a declaration or `to` line ends with ';' (the next line starts with {_describe(tok)})")
             notes.append("a declaration or `to` line ends with ';'")
         return error("syntax", f"unexpected {_describe(tok)}", span, *notes)
     if isinstance(exc, UnexpectedEOF):
-        span = Span(file, line, col, line, col + 1)
+        span = Span(file, line, col, line, col + 1, pos, pos)
         return error("syntax", "unexpected end of file", span, f"expected {_expected(set(exc.expected))}")
-    return error("syntax", str(exc).splitlines()[0], Span(file, line, col, line, col + 1))
+    return error("syntax", (str(exc).splitlines() or ["syntax error"])[0], Span(file, line, col, line, col + 1))
 
 
-def _end_of_code_before(text: str, pos: int) -> tuple[int, int] | None:
+def _end_of_code_before(text: str, lines: Lines, pos: int) -> tuple[int, int] | None:
     """(line, column just after) the last code character before `pos`, skipping blanks and // comments."""
     i = pos
     while i > 0:
         i -= 1
         if text[i].isspace():
             continue
-        line_start = text.rfind("\n", 0, i) + 1
-        comment = text.find("//", line_start, i + 1)
+        comment = text.find("//", lines.start_of_line(i), i + 1)
         if comment != -1:  # inside a line comment: continue before it
             i = comment
             continue
-        return text.count("\n", 0, i) + 1, i - line_start + 2
+        line, col = lines.at(i)
+        return line, col + 1
     return None
 
 
@@ -363,7 +437,7 @@ def parse_module(text: str, file: str = "<string>") -> ast.Module:
 
     Cached: the AST is immutable, and repair and synthesis compile the same stdlib modules again and again.
     """
-    builder = _Builder(file)
+    builder = _Builder(file, text)
     with _parse_lock:
         _comment_sink.tokens = []
         _callbacks.builder = builder
@@ -371,6 +445,8 @@ def parse_module(text: str, file: str = "<string>") -> ast.Module:
             decls = cast(tuple[ast.Decl, ...], _parser().parse(text))
         except UnexpectedInput as exc:
             raise ProgramError(_syntax_diagnostic(exc, file, text)) from None
+        except _TooDeep as exc:
+            raise ProgramError(exc.diagnostic) from None
         finally:
             comments: list[Token] = _comment_sink.tokens
             _comment_sink.tokens = []

@@ -503,9 +503,23 @@ def _layout(module: ast.Module) -> list[_Row]:
                                cont=None, force=_rule_forced(rule, comment_starts))
                 close_at = max(s.end_pos - 1, s.start_pos)
                 out.add("}", close_at, out.item(close_at, s.end_pos, s.end_line, s.end_line, "close"), INDENT)
+            case ast.AssumeDecl() | ast.PropertyDecl():
+                _claim(out, decl, kind, comment_starts)
             case _:
                 assert_never(decl)
     return out.rows
+
+
+def _claim(out: _Layout, decl: ast.AssumeDecl | ast.PropertyDecl, kind: str, comment_starts: list[int]) -> None:
+    """`assume P;` and `property …: … when P;` on one line, or broken at P's `&&`/`||` as a `to` line is."""
+    if isinstance(decl, ast.AssumeDecl):
+        head = "assume "
+    else:
+        sources = f"from {', '.join(s.name for s in decl.sources)} " if decl.sources else ""
+        head = f"property {decl.name.name}: {sources}{decl.mode} to {decl.target.name} when "
+    as_rule = ast.Rule(ast.Ident(""), decl.pred, decl.span)  # the layout of a `to` line's predicate
+    out.broken(head, decl.pred, ";", out.item_of(decl, kind), decl.span.start_pos, cont=None,
+               force=_rule_forced(as_rule, comment_starts))
 
 
 # ---------------------------------------------------------------------------------------------- comments

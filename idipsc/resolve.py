@@ -9,7 +9,8 @@ from typing import Literal
 
 from idipsc import ast
 from idipsc.diagnostics import Diagnostic, ProgramError, error
-from idipsc.parse import parse_module
+from idipsc.fileio import SourceError, read_source
+from idipsc.parse import Lines, parse_module
 from idipsc.resources import stdlib_path
 from idipsc.span import Span
 
@@ -44,6 +45,41 @@ class Resolved:
         return [s.name for s in self.of_kind("action")]
 
 
+def suggest(name: str, candidates: list[str]) -> str | None:
+    """The candidate closest to a misspelt `name`, if one is close. difflib compares with every candidate,
+    so a file of thousands of names (or a name of thousands of letters) gets no suggestion rather than a
+    quadratic wait."""
+    if len(candidates) > 500 or len(name) > 100:
+        return None
+    close = difflib.get_close_matches(name, candidates, n=1)
+    return close[0] if close else None
+
+
+def source_diagnostic(exc: SourceError, path: str, use_span: Span | None) -> Diagnostic:
+    """A file that cannot be read as text: at its first bad byte (not UTF-8), else at the `use` naming it
+    (or, for a file named on the command line, with the file as the location)."""
+    related = () if use_span is None else (("used here", use_span),)
+    if exc.code == "bad-encoding" and exc.offset is not None:
+        line, col = Lines(exc.before).at(len(exc.before))
+        span = Span(path, line, col, line, col + 1, len(exc.before), len(exc.before) + 1)
+        return Diagnostic("bad-encoding", exc.message, span, (".asp files are UTF-8 text",), related=related)
+    if use_span is None:
+        return Diagnostic(exc.code, exc.message, None, location=path)
+    if not exc.regular:  # `use "dir";`, `use "/dev/zero";`: the `use` names no program file
+        return error("use-not-found", exc.message, use_span)
+    return error(exc.code, exc.message, use_span)
+
+
+def _target(base: Path, written: str) -> tuple[Path | None, str | None]:
+    """The resolved path a `use "…"` names, or why it names none (a symlink loop, a NUL byte, …)."""
+    try:
+        return (base.parent / written).resolve(), None
+    except RuntimeError:  # Python 3.11 reports a symlink loop so (3.13: OSError)
+        return None, f"cannot follow {written!r}: its symlinks form a loop"
+    except (OSError, ValueError) as exc:
+        return None, f"cannot follow {written!r}: {exc}"
+
+
 class _Loader:
     def __init__(self) -> None:
         self.out = Resolved(root=None)
@@ -51,22 +87,17 @@ class _Loader:
         self.stack: list[str] = []
         self.domains: list[tuple[str, str]] = []  # (module key, domain name)
 
-    def load(self, key: str, path: Path, text: str | None, use_span: Span | None) -> ast.Module | None:
+    def load(self, key: str, path: Path, text: str | None, use_span: Span | None, written: str = ""
+             ) -> ast.Module | None:
         if key in self.stack:
-            chain = " -> ".join(Path(k).name for k in [*self.stack[self.stack.index(key):], key])
-            self.out.diagnostics.append(error("use-cycle", f"`use` cycle: {chain}", use_span,
-                                              "remove one of the `use` declarations in the cycle"))
+            self.out.diagnostics.append(self._cycle(key, use_span, written))
             return None
         if key in self.loaded:
             return None
         if text is None:
-            try:
-                text = path.read_text(encoding="utf-8")
-            except FileNotFoundError:
-                self.out.diagnostics.append(error("use-not-found", f"no file {str(path)!r}", use_span))
-                return None
-            except (OSError, UnicodeDecodeError) as exc:
-                self.out.diagnostics.append(error("use-not-found", f"cannot read {str(path)!r}: {exc}", use_span))
+            text = self._read(path, use_span)
+            if text is None:
+                self.loaded.add(key)  # said once, however often it is used
                 return None
         is_stdlib = use_span is not None and key == _stdlib_key(path.stem)
         display = f"<stdlib>/{path.name}" if is_stdlib else str(path)
@@ -84,8 +115,7 @@ class _Loader:
         for decl in module.decls:
             if isinstance(decl, ast.Use):
                 if decl.is_path:
-                    target = (path.parent / decl.target).resolve()
-                    self.load(str(target), target, None, decl.span)
+                    self._use_path(path, decl)
                 else:
                     self._use_stdlib(decl.target, decl.span)
         self.stack.pop()
@@ -94,6 +124,35 @@ class _Loader:
                 self.domains.append((key, decl.name.name))
         self.out.modules.append(module)
         return module
+
+    def _read(self, path: Path, use_span: Span | None) -> str | None:
+        try:
+            return read_source(path)
+        except FileNotFoundError:
+            self.out.diagnostics.append(error("use-not-found", f"no file {str(path)!r}", use_span))
+        except SourceError as exc:
+            self.out.diagnostics.append(source_diagnostic(exc, str(path), use_span))
+            if exc.code == "bad-encoding":
+                self.out.sources[str(path)] = exc.before  # the text up to the bad byte, for its caret line
+        except OSError as exc:
+            self.out.diagnostics.append(error("use-not-found", f"cannot read {str(path)!r}: {exc.strerror or exc}",
+                                              use_span))
+        return None
+
+    def _use_path(self, user: Path, decl: ast.Use) -> None:
+        target, problem = _target(user, decl.target)
+        if target is None:
+            self.out.diagnostics.append(error("use-not-found", problem or f"cannot follow {decl.target!r}",
+                                              decl.span))
+            return
+        self.load(str(target), target, None, decl.span, decl.target)
+
+    def _cycle(self, key: str, use_span: Span | None, written: str) -> Diagnostic:
+        chain = " -> ".join(Path(k).name for k in [*self.stack[self.stack.index(key):], key])
+        notes = ["remove one of the `use` declarations in the cycle"]
+        if written and Path(written).name != Path(key).name:
+            notes.append(f"{written!r} is {Path(key).name} (through a symbolic link or another path)")
+        return error("use-cycle", f"`use` cycle: {chain}", use_span, *notes)
 
     def _use_stdlib(self, name: str, span: Span | None) -> None:
         path = stdlib_path(name)
@@ -150,6 +209,7 @@ def _collect(out: Resolved) -> None:
 
 
 def _check_actions(out: Resolved) -> None:
+    actions = out.actions  # once: a file may name thousands of unknown actions
     for module in out.modules:
         for decl in module.decls:
             if not isinstance(decl, ast.FromBlock):
@@ -157,21 +217,29 @@ def _check_actions(out: Resolved) -> None:
             for ident in [*decl.sources, *(r.target for r in decl.rules)]:
                 sym = out.symbols.get(ident.name)
                 if sym is None:
-                    known = ", ".join(out.actions) or "none declared"
-                    close = difflib.get_close_matches(ident.name, out.actions, n=1)
+                    known = ", ".join(actions[:20]) + (", …" if len(actions) > 20 else "") or "none declared"
+                    close = suggest(ident.name, actions)
                     out.diagnostics.append(error("unknown-action", f"unknown action {ident.name!r}", ident.span,
-                                                 *([f"did you mean {close[0]!r}?"] if close else []),
+                                                 *([f"did you mean {close!r}?"] if close else []),
                                                  f"actions: {known}"))
                 elif sym.kind != "action":
                     out.diagnostics.append(error("unknown-action", f"{ident.name!r} is {sym.kind}, not an action",
                                                  ident.span))
 
 
+def _root_key(p: Path, text: str | None) -> str:
+    """The key of the file checked: its resolved path (so a `use` of it back is a cycle), else as given."""
+    try:
+        return str(p.resolve()) if text is None or p.exists() else str(p)
+    except (RuntimeError, OSError, ValueError):  # a symlink loop, a NUL byte: it is read as given, and fails
+        return str(p)
+
+
 def resolve_file(path: str | Path, text: str | None = None) -> Resolved:
     """Load `path` (or the given text standing for it) with everything it uses, and resolve names."""
     p = Path(path)
     loader = _Loader()
-    key = str(p.resolve()) if text is None or p.exists() else str(p)
+    key = _root_key(p, text)
     root = loader.load(key, p, text, None)
     out = loader.out
     out.root = root
@@ -180,4 +248,31 @@ def resolve_file(path: str | Path, text: str | None = None) -> Resolved:
     out.domain_name = own[0] if own else (used[0] if len(used) == 1 else p.stem)
     _collect(out)
     _check_actions(out)
+    _check_properties(out)
     return out
+
+
+def _check_properties(out: Resolved) -> None:
+    """The actions a `property` names must be declared, and two properties cannot share a name (properties
+    have their own name space: they are not values, so `property near: …` beside `param near` is fine)."""
+    actions = out.actions
+    first: dict[str, Span] = {}
+    for module in out.modules:
+        for decl in module.decls:
+            if not isinstance(decl, ast.PropertyDecl):
+                continue
+            if decl.name.name in first:
+                out.diagnostics.append(Diagnostic("duplicate", f"property {decl.name.name!r} is declared twice",
+                                                  decl.name.span,
+                                                  related=(("first declared here", first[decl.name.name]),)))
+            first.setdefault(decl.name.name, decl.name.span)
+            for ident in [*decl.sources, decl.target]:
+                sym = out.symbols.get(ident.name)
+                if sym is not None and sym.kind == "action":
+                    continue
+                close = suggest(ident.name, actions)
+                what = (f"unknown action {ident.name!r}" if sym is None
+                        else f"{ident.name!r} is {sym.kind}, not an action")
+                out.diagnostics.append(error("unknown-action", what, ident.span,
+                                             *([f"did you mean {close!r}?"] if close else []),
+                                             "actions: " + (", ".join(actions[:20]) or "none declared")))

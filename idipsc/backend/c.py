@@ -7,6 +7,7 @@ import re
 from collections.abc import Mapping
 
 from idipsc import ir
+from idipsc.backend.claims import claims_note
 from idipsc.backend.common import (
     Bin,
     Bool,
@@ -77,6 +78,23 @@ _HELPER_TEXT = {
              "static double {name}(double d)", "{{",
              f"    return d - {_TWO_PI} * (ceil((d - {math.pi!r}) / {_TWO_PI}) + 0.0);", "}}"],
 }
+
+# C99 (5.2.4.1) promises only that a compiler translates a program with one object of 65,535 bytes: a
+# larger NAME_state_t (`input x[10000]: vec[m];` is 160,000 bytes) may be refused by a compiler (gcc draws
+# its line at PTRDIFF_MAX, small-target compilers far lower), or overflow the small stack of the robot
+# controller that holds it as a local. So the output's structs stay within the promise.
+C_OBJECT_LIMIT = 65_535
+
+
+class CLimitError(ValueError):
+    """The policy would need a C struct larger than C_OBJECT_LIMIT; `kind` and `name` say which
+    declaration makes it so (an "input" or a "param")."""
+
+    def __init__(self, kind: str, name: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.name = name
+
 
 # Precedence levels of C, low to high.
 _OR, _AND, _EQ, _REL, _ADD, _MUL, _UNARY, _ATOM = range(1, 9)
@@ -190,11 +208,29 @@ def _aligned(rows: list[tuple[str, str]], indent: str = "    ") -> list[str]:
     return [f"{indent}{code.ljust(width)}  /* {comment} */" for code, comment in rows]
 
 
+def _struct_sizes(policy: ir.Policy, name: str) -> None:
+    """Raise CLimitError at the first input (or param) that makes its struct larger than C_OBJECT_LIMIT,
+    counting each field at its alignment (bool 1 byte, as every ABI idipsc targets has it; double 8)."""
+    size = 0
+    for spec in policy.domain.inputs:
+        width = 1 if spec.kind == "bool" else 8
+        size = -(-size // width) * width + width * (spec.size or 1) * (2 if spec.kind == "vec" else 1)
+        if size > C_OBJECT_LIMIT:
+            raise CLimitError("input", spec.name, f"with input {spec.name!r} the C struct {name}_state_t would "
+                              f"be {size} bytes; C guarantees objects of {C_OBJECT_LIMIT} bytes")
+    for k, q in enumerate(policy.params, start=1):
+        if 8 * k > C_OBJECT_LIMIT:
+            raise CLimitError("param", q.name, f"with param {q.name!r} the C struct {name}_params_t would be "
+                              f"{8 * k} bytes; C guarantees objects of {C_OBJECT_LIMIT} bytes")
+
+
 def emit_c(policy: ir.Policy, *, name: str) -> tuple[str, str]:
-    """The policy as C99: (NAME.h, NAME.c)."""
+    """The policy as C99: (NAME.h, NAME.c). Raises CLimitError for a policy whose structs would be larger
+    than C compilers promise to take."""
     problem = c_identifier(name)
     if problem is not None:
         raise ValueError(f"cannot name the C output {name!r}: {problem}")
+    _struct_sizes(policy, name)
     with deep_recursion():
         prog = lower_policy(policy, share_leaves=False)
         names = _Names(policy, name)
@@ -219,6 +255,7 @@ def _header(policy: ir.Policy, n: _Names) -> str:
         " * A name that is a C or C++ keyword or a standard macro gets a trailing _, and one that starts",
         " * with _ gets a u before it (`int` -> `int_`, `_Bool` -> `u_Bool`); the comment on each field",
         " * gives the name in the source.",
+        *([" *", *(f" * {line}" for line in claims_note(policy))] if claims_note(policy) else []),
         " */",
         f"#ifndef {n.guard}",
         f"#define {n.guard}",

@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from idipsc import ir, prims
+from idipsc.backend.claims import claims_note
 from idipsc.backend.common import (
     Bin,
     Block,
@@ -303,6 +304,7 @@ def _module(policy: ir.Policy, name: str, params: Mapping[str, str], helpers: se
         "step(current, state, params=DEFAULT) gives the next Action: the first `to` line out of `current`",
         "whose predicate holds, else `current`. `state` maps each input name to a number, [x, y], a bool,",
         "or a list of those for an array input, in SI base units.",
+        *(["", *claims_note(policy)] if claims_note(policy) else []),
         '"""',
         "",
         "import enum",

@@ -20,6 +20,7 @@ main.lazy.update({
     "experiment": "idipsc.cli.eval",
     "demo": "idipsc.cli.eval",
     "teach": "idipsc.cli.teach",
+    "verify": "idipsc.cli.verify",
 })
 
 __all__ = ["main"]

@@ -18,13 +18,22 @@ from typing import Any, TypeVar
 import click
 
 from idipsc import ast
-from idipsc.cli.base import EXIT_DIAGNOSTICS, EXIT_OK, Reporter, diagnostic_json, guarded, main, open_document
-from idipsc.diagnostics import Diagnostic, Severity, error
+from idipsc.cli.base import (
+    EXIT_BAD_INPUT,
+    EXIT_DIAGNOSTICS,
+    EXIT_OK,
+    Reporter,
+    diagnostic_json,
+    guarded,
+    main,
+    open_document,
+)
+from idipsc.diagnostics import LINE_BREAK, Diagnostic, Severity
+from idipsc.fileio import SourceError, read_source
 from idipsc.ir_print import format_policy
 from idipsc.pipeline import STAGES, Compilation, compile_file
-from idipsc.printer import print_expr, print_module, print_type, print_unit
-from idipsc.resolve import Resolved
-from idipsc.span import Span
+from idipsc.printer import format_text, print_expr, print_module, print_type, print_unit
+from idipsc.resolve import Resolved, source_diagnostic
 
 POLICY_SUFFIX = ".asp"
 DEMO_SUFFIXES = (".mcap", ".jsonl", ".json")
@@ -65,16 +74,21 @@ def _with_demo_options(f: F) -> F:
 
 
 def read_program(path: Path) -> tuple[str | None, Diagnostic | None]:
-    """The file's text, or a diagnostic at the first byte that is not UTF-8."""
-    data = path.read_bytes()
+    """The file's text, or why it cannot be read as a program (bad-encoding at its first byte that is not
+    UTF-8, bad-file if it is not a regular file or too large): either is exit 3."""
     try:
-        return data.decode("utf-8"), None
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
-        span = Span(str(path), line, col, line, col + 1, exc.start, exc.start + 1)
-        return None, error("unknown-token", f"byte 0x{data[exc.start]:02x} is not UTF-8 text", span,
-                           ".asp files are UTF-8")
+        return read_source(path), None
+    except SourceError as exc:
+        return None, source_diagnostic(exc, str(path), None)
+
+
+def caret_text(path: Path) -> str:
+    """The file as text for the caret lines of a diagnostic about it, whatever its bytes."""
+    try:
+        with path.open("rb") as f:
+            return f.read(1 << 20).decode("utf-8", errors="replace")  # the bad bytes become U+FFFD
+    except OSError:
+        return ""
 
 
 def format_symbols(resolved: Resolved) -> str:
@@ -102,7 +116,10 @@ def format_symbols(resolved: Resolved) -> str:
 def _dump(comp: Compilation, stage: str) -> str | None:
     root = comp.resolved.root
     if stage == "parse":
-        return None if root is None else print_module(root, comp.sources.get(root.path))
+        source = comp.sources.get(root.path) if root is not None else None
+        if root is None or source is None:
+            return None if root is None else print_module(root)
+        return format_text(LINE_BREAK.sub("\n", source), root.path)  # as fmt prints it, line ends and all
     if stage == "resolve":
         return None if root is None else format_symbols(comp.resolved)
     return None if comp.policy is None else format_policy(comp.policy)
@@ -159,9 +176,18 @@ def _split_files(files: Sequence[Path]) -> tuple[list[Path], list[Path]]:
     return policies, demos
 
 
-def _not_utf8_summary(path: Path) -> dict[str, Any]:
+def _unreadable_summary(path: Path) -> dict[str, Any]:
     return {"file": str(path), "ok": False, "errors": 1, "warnings": 0, "domain": None, "actions": 0,
             "inputs": 0, "params": 0, "rules": None, "holes": None}
+
+
+def _warn_vacuous(comp: Compilation) -> None:
+    """Add a `vacuous` warning for each property whose `when` can never hold (docs/VERIFY.md). z3 is loaded
+    only for a program that has properties, so `check` of any other stays as quick as it was."""
+    if comp.ok and comp.policy is not None and comp.policy.properties:
+        from idipsc.verify.vacuity import vacuity_warnings
+
+        comp.diagnostics.extend(vacuity_warnings(comp.policy))
 
 
 def _check_one(path: Path, reporter: Reporter, dump_after: str | None
@@ -169,10 +195,12 @@ def _check_one(path: Path, reporter: Reporter, dump_after: str | None
     """Check one policy file: its summary (with its diagnostics), its compilation, and the dump asked for."""
     text, bad = read_program(path)
     if bad is not None:
-        reporter.add_source(str(path), path.read_bytes().decode("utf-8", errors="replace"))
+        if bad.span is not None:
+            reporter.add_source(str(path), caret_text(path))
         reporter.emit([bad])
-        return {**_not_utf8_summary(path), "diagnostics": [diagnostic_json(bad)]}, None, None
+        return {**_unreadable_summary(path), "diagnostics": [diagnostic_json(bad)]}, None, None
     comp = compile_file(path, text)
+    _warn_vacuous(comp)
     reporter.sources.update(comp.sources)
     reporter.emit(comp.diagnostics)
     summary = {**summarize(comp), "diagnostics": [diagnostic_json(d) for d in comp.diagnostics]}
@@ -206,8 +234,9 @@ def check(ctx: click.Context, /, files: tuple[Path, ...], format: str, dump_afte
           **_demo_options: Any) -> None:
     """Check .asp policies (and score them on demonstration files given after them).
 
-    Exit status: 0 when every policy checks (warnings allowed), 1 on any error, 3 when a demonstration
-    file cannot be read or is of another domain, 4 below --fail-under.
+    Exit status: 0 when every policy checks (warnings allowed), 1 on any error, 3 when a policy file (or
+    one it uses) is not readable UTF-8 text, or a demonstration file cannot be read or is of another
+    domain, 4 below --fail-under (docs/EXIT_CODES.md).
     """
     policies, demos = _split_files(files)
     if demos and not _scorer_available():
@@ -217,8 +246,10 @@ def check(ctx: click.Context, /, files: tuple[Path, ...], format: str, dump_afte
     reporter = Reporter(format)
     summaries: list[dict[str, Any]] = []
     compiled: list[tuple[dict[str, Any], Compilation]] = []
+    unreadable = False
     for path in policies:
         summary, comp, dump = _check_one(path, reporter, dump_after)
+        unreadable = unreadable or comp is None or comp.unreadable
         if doc is not None:
             summary.update({"demos": None, **({"dump": dump} if dump_after else {})})
             doc["files"].append(summary)
@@ -229,6 +260,8 @@ def check(ctx: click.Context, /, files: tuple[Path, ...], format: str, dump_afte
         summaries.append(summary)
         if comp is not None:
             compiled.append((summary, comp))
+    if unreadable:  # a file that cannot be read says more than what the others hold
+        ctx.exit(EXIT_BAD_INPUT)
     if not all(s["ok"] for s in summaries):
         ctx.exit(EXIT_DIAGNOSTICS)
     if demos:
@@ -236,4 +269,4 @@ def check(ctx: click.Context, /, files: tuple[Path, ...], format: str, dump_afte
     ctx.exit(EXIT_OK)
 
 
-__all__ = ["check", "format_symbols", "merge_options", "read_program", "summarize", "summary_line"]
+__all__ = ["caret_text", "check", "format_symbols", "merge_options", "read_program", "summarize", "summary_line"]

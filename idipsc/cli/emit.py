@@ -8,11 +8,12 @@ from pathlib import Path
 import click
 
 from idipsc import ir
-from idipsc.backend.c import c_identifier, emit_c
+from idipsc.backend.c import CLimitError, c_identifier, emit_c
 from idipsc.backend.python import emit_python
 from idipsc.cli.base import Reporter, guarded, main
+from idipsc.diagnostics import ProgramError, error
 from idipsc.fileio import write_atomic
-from idipsc.pipeline import load_policy
+from idipsc.pipeline import Compilation, load_policy
 
 
 def default_name(stem: str) -> str:
@@ -66,12 +67,20 @@ def emit(target: str, file: Path, output: Path | None, name: str | None) -> None
             reporter.add_source(path, text)
         reporter.emit(warnings)
     if target == "c":
-        _emit_c(policy, file, output, name)
+        _emit_c(policy, comp, file, output, name)
     else:
         _emit_python(policy, file, output, name)
 
 
-def _emit_c(policy: ir.Policy, policy_file: Path, output: Path | None, name: str | None) -> None:
+def _c_limit(exc: CLimitError, comp: Compilation) -> ProgramError:
+    """The refusal of a policy too large for C, at the declaration that makes it so."""
+    sym = comp.resolved.symbols.get(exc.name)
+    return ProgramError(error("too-large", str(exc), None if sym is None else sym.decl.span,
+                              "a C compiler need not take a larger object, and a robot's stack may not hold it"))
+
+
+def _emit_c(policy: ir.Policy, comp: Compilation, policy_file: Path, output: Path | None, name: str | None
+            ) -> None:
     if output is not None and output.suffix in (".c", ".h"):
         directory, stem = output.parent, output.stem
     else:
@@ -80,7 +89,10 @@ def _emit_c(policy: ir.Policy, policy_file: Path, output: Path | None, name: str
             raise click.BadParameter(f"{str(directory)!r} is a file: give a directory or DIR/NAME.c",
                                      param_hint="'-o'")
     name = name or default_name(stem)
-    header, source = emit_c(policy, name=name)  # both made before either is written
+    try:
+        header, source = emit_c(policy, name=name)  # both made before either is written
+    except CLimitError as exc:
+        raise _c_limit(exc, comp) from None
     h_path, c_path = directory / f"{name}.h", directory / f"{name}.c"
     for path in (h_path, c_path):
         if _same_file(path, policy_file):

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
 
-from idipsc.backend.c import emit_c
+from idipsc import ir
+from idipsc.backend.c import CLimitError, emit_c
 from idipsc.backend.python import emit_python, load_module
 from idipsc.cli import main
-from idipsc.pipeline import load_policy
+from idipsc.pipeline import compile_file, load_policy
+from idipsc.units import LENGTH
 
 from .c_harness import GCC, STRICT, run_gcc
 
@@ -101,3 +104,35 @@ def test_the_input_is_never_overwritten(tmp_path: Path) -> None:
     src.write_text(DOOR.read_text())
     assert _run("-t", "python", str(src), "-o", str(src))[0] == 2
     assert src.read_text() == DOOR.read_text()
+
+
+def _arrays(tmp_path: Path, size: int) -> Path:
+    src = tmp_path / f"arrays{size}.asp"
+    src.write_text(f"domain arrays;\naction A, B;\ninput flag: bool;\ninput pos[{size}]: vec[m];\n"
+                   "from A { to B when flag && norm(pos[0]) < 1 m; }\n")
+    return src
+
+
+def test_c_structs_past_the_c99_object_limit_are_refused_at_their_place(tmp_path: Path) -> None:
+    """C99 promises objects of 65,535 bytes: flag (1 byte, padded to 8) and 4096 vectors (65,536) are too
+    many for the state struct, refused at the input that makes it so; Python has no such limit."""
+    big = _arrays(tmp_path, 4096)
+    code, out, err = _run("-t", "c", str(big), "-o", str(tmp_path / "out"))
+    assert code == 1 and out == ""
+    assert f"{big}:4:1: error[too-large]: with input 'pos' the C struct arrays4096_state_t would be 65544 bytes" in err
+    assert not (tmp_path / "out").exists()  # nothing written
+    assert _run("-t", "python", str(big), "-o", str(tmp_path / "big.py"))[0] == 0
+    fits = _arrays(tmp_path, 4095)  # 8 + 65,520 bytes
+    assert _run("-t", "c", str(fits), "-o", str(tmp_path / "fits"))[0] == 0
+    if GCC is not None:
+        run_gcc([*STRICT, "-c", "arrays4095.c"], tmp_path / "fits")
+
+
+def test_too_many_params_for_a_c_struct() -> None:
+    policy = compile_file("many.asp", "domain many;\naction A, B;\n").policy
+    assert policy is not None
+    many = replace(policy, params=tuple(ir.Param(f"p{i}", LENGTH, 1.0) for i in range(65_536 // 8)))
+    with pytest.raises(CLimitError) as info:
+        emit_c(many, name="many")
+    assert (info.value.kind, info.value.name) == ("param", "p8191")
+    emit_c(replace(policy, params=many.params[:-1]), name="fewer")  # 8,191 doubles fit

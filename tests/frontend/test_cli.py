@@ -129,13 +129,14 @@ def test_usage_errors() -> None:
 
 
 def test_not_utf8(tmp_path: Path) -> None:
+    """A file that is not UTF-8 is an input file idipsc cannot read (exit 3), shown at its first bad byte."""
     bad = tmp_path / "latin.asp"
     bad.write_bytes(b"use socnav;\nparam caf\xe9: m = 1 m;\n")
     result = run("check", str(bad))
-    assert result.exit_code == 1
-    assert f"{bad}:2:10: error[unknown-token]: byte 0xe9 is not UTF-8 text" in result.stderr
+    assert result.exit_code == 3
+    assert f"{bad}:2:10: error[bad-encoding]: byte 0xe9 at offset 21 is not UTF-8 text" in result.stderr
     assert result.stdout == f"{bad}: 1 error\n"
-    assert run("fmt", str(bad)).exit_code == 1
+    assert run("fmt", str(bad)).exit_code == 3
     assert bad.read_bytes() == b"use socnav;\nparam caf\xe9: m = 1 m;\n"
 
 

@@ -93,5 +93,5 @@ def test_cli_never_prints_a_traceback(data: bytes) -> None:
         for args in (["check", str(path)], ["check", "--format", "json", str(path)], ["fmt", "--check", str(path)],
                      ["fmt", str(path)]):
             result = runner.invoke(main, args)
-            assert result.exit_code in (0, 1), (args, result.output)
+            assert result.exit_code in (0, 1, 3), (args, result.output)  # 3: not UTF-8 (docs/EXIT_CODES.md)
             assert "Traceback" not in result.output and "internal error" not in result.output

@@ -21,6 +21,9 @@ MARK = re.compile(r"//\s*([EWR]):\s*([a-z-]+)(?:@(\d+))?")
 FRONT_END = ["parse.py", "resolve.py", "dims.py", "unitexpr.py", "pipeline.py"]
 EMIT = re.compile(r"""\b(?:error|warning|Diagnostic)\(\s*"([a-z-]+)\"""")
 TESTED_ELSEWHERE = {"has-holes"}  # load_policy's refusal of holes: test_has_holes below
+# The limits and unreadable files need inputs too big, too deep or too odd (invalid UTF-8, symlinks) for an
+# annotated file: tests/frontend/test_bad_programs.py builds them.
+TESTED_ELSEWHERE |= {"too-deep", "too-large", "bad-encoding", "bad-file"}
 
 Key = tuple[str, int, str, str]  # (file, line, kind E/W/R, code)
 

@@ -91,6 +91,7 @@ def _type_ok(value: object, spec: str) -> bool:
         "float": lambda v: isinstance(v, int | float) and not isinstance(v, bool),
         "list": lambda v: isinstance(v, list),
         "object": lambda v: isinstance(v, dict),
+        "map": lambda v: isinstance(v, dict),  # an object keyed by names (inputs), not documented one by one
     }
     return kind in checks and checks[kind](value)
 
@@ -115,6 +116,8 @@ def problems(value: object, schema: dict[str, Key], path: str = "") -> list[str]
             out.append(f"`{key}` is not in docs/JSON.md")
         elif not _type_ok(item, children[key].type):
             out.append(f"`{key}` is {item!r}, not {children[key].type}")
+        if key in children and children[key].type.startswith("map"):
+            continue
         out.extend(problems(item, schema, key))
     given = {f"{path}.{name}" if path else name for name in value}
     out.extend(f"`{k}` is missing" for k, spec in children.items() if not spec.optional and k not in given)
@@ -157,6 +160,8 @@ class Files:
     bad: Path  # one with a dimension error
     demos: Path  # socnav demonstrations
     other: Path  # demonstrations of another domain
+    claims: Path | None = None  # a cart policy with a proved and a violated property
+    unproved: Path | None = None  # one whose property the verifier can neither prove nor refute
 
 
 @dataclass(frozen=True)
@@ -175,6 +180,12 @@ def _scored(doc: dict[str, Any]) -> None:
 def _has_error(code: str) -> Callable[[dict[str, Any]], None]:
     def check(doc: dict[str, Any]) -> None:
         assert any(d["code"] == code and d["severity"] == "error" for d in doc["diagnostics"]), doc
+    return check
+
+
+def _statuses(*expected: str) -> Callable[[dict[str, Any]], None]:
+    def check(doc: dict[str, Any]) -> None:
+        assert [p["status"] for p in doc["properties"]] == list(expected), doc
     return check
 
 
@@ -202,6 +213,12 @@ CASES: dict[str, Callable[[Files], list[Case]]] = {
         Case("clean", [str(f.clean), *SIM], 0, _sim_ran),
         Case("errors", [str(f.bad), *SIM], 1, _has_error("dim-mismatch")),
     ],
+    "verify": lambda f: [
+        Case("proved", [str(f.clean)], 0, _statuses("proved", "proved")),
+        Case("violated", [str(f.claims)], 1, _statuses("proved", "violated")),
+        Case("unknown", [str(f.unproved)], 4, _statuses("unknown")),
+        Case("errors", [str(f.bad)], 1, _has_error("dim-mismatch")),
+    ],
 }
 
 
@@ -224,7 +241,14 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Files:
     demos, other = d / "demos.jsonl", d / "cart.jsonl"
     save_demos(demos, _examples(SOCNAV, 40))
     save_demos(other, _examples(Domain("cart", ("Cruise", "Stop"), (InputSpec("gap", "num", LENGTH),)), 20))
-    return Files(DOOR, bad, demos, other)
+    claims, unproved = d / "claims.asp", d / "unproved.asp"
+    cart = "domain cart;\naction Cruise, Stop;\ninput gap: num[m];\n"
+    claims.write_text(cart + "from Cruise { to Stop when gap < 2 m; }\n"
+                      "property stops: from Cruise always to Stop when gap < 1 m;\n"
+                      "property cruises: from Cruise never to Stop when gap > 1.5 m;\n", encoding="utf-8")
+    unproved.write_text(cart + "from Cruise { to Stop when sin(gap / 1 m) > 0.5; }\n"  # sin is only bounded
+                        "property calm: from Cruise never to Stop when gap > 0 m && gap < 0.5 m;\n", encoding="utf-8")
+    return Files(DOOR, bad, demos, other, claims, unproved)
 
 
 def test_every_json_command_has_cases_and_docs() -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -21,6 +22,7 @@ from typing import Any
 
 from idipsc.diagnostics import InputFileError, error
 from idipsc.domain import SOCNAV
+from idipsc.parse import KEYWORDS
 from idipsc.pips_translate import ObstacleInput, Semantics, Translator, wrap_rule
 from idipsc.units import Dim
 
@@ -60,9 +62,81 @@ def _read_json(path: Path) -> dict[str, Any]:
         raise _bad(f"{path}: cannot read the file: {exc}") from None
     except json.JSONDecodeError as exc:
         raise _bad(f"{path}: not JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    except RecursionError:
+        raise _bad(f"{path}: not a pips predicate: its JSON is nested thousands deep") from None
     if not isinstance(data, dict) or "node" not in data:
         raise _bad(f"{path}: not a pips predicate (a JSON object with a \"node\" key)")
+    problem = _tree_problem(data, "", 0)
+    if problem is not None:
+        raise _bad(f"{path}: not a pips predicate: {problem}",
+                   "pips nodes are {\"node\": \"BinOp\"|\"UnOp\"|\"Feature\"|\"Param\"|\"Var\"|\"Num\"|"
+                   "\"Bool\"|\"Vec\", ...} (tests/data/pips/README.md)")
     return data
+
+
+# What each kind of pips node must hold, checked before translating so that a damaged file is a
+# diagnostic, never a crash inside the translator: child nodes, and the values that become .asp text.
+_CHILDREN = {"BinOp": ("left", "right"), "UnOp": ("input",)}
+_MAX_DEPTH = 200  # far deeper than any pips predicate; the translator recurses once per level
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _finite(x: object) -> bool:
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:  # an integer beyond any float
+        return False
+
+
+def _name_problem(name: object, what: str) -> str | None:
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        return f"{what} name {name!r} is not a name (letters, digits and _)"
+    if name in KEYWORDS:
+        return f"{what} name {name!r} is an .asp keyword"
+    return None
+
+
+def _leaf_problem(node: dict[str, Any], kind: str) -> str | None:
+    value = node.get("value")
+    if kind == "Num" and not _finite(value):
+        return f"a Num node's value {value!r} is not a finite number"
+    if kind == "Bool" and not isinstance(value, bool):
+        return f"a Bool node's value {value!r} is not true or false"
+    if kind == "Vec" and not (isinstance(value, list) and len(value) == 2 and all(_finite(x) for x in value)):
+        return f"a Vec node's value {value!r} is not two finite numbers"
+    if kind == "Var":
+        if not isinstance(node.get("type"), int) or isinstance(node.get("type"), bool):
+            return f"variable {node.get('name')!r} has type {node.get('type')!r}, not a pips type number"
+        dim = node.get("dim")
+        if dim is not None and not (isinstance(dim, list) and len(dim) == 3
+                                    and all(isinstance(k, int) and not isinstance(k, bool) and abs(k) < 100
+                                            for k in dim)):
+            return f"variable {node.get('name')!r} has dim {dim!r}, not three small integers [L, T, M]"
+        return _name_problem(node.get("name"), "a variable")
+    if kind == "Param" and "name" in node:
+        return _name_problem(node["name"], "a parameter")
+    return None
+
+
+def _tree_problem(node: object, where: str, depth: int) -> str | None:
+    """What makes `node` no pips tree, or None."""
+    if depth > _MAX_DEPTH:
+        return f"it is nested more than {_MAX_DEPTH} nodes deep"
+    if not isinstance(node, dict) or not isinstance(node.get("node"), str):
+        return f"{where or 'the top'} is not a node (an object with a \"node\" kind)"
+    kind = node["node"]
+    if kind in _CHILDREN and not isinstance(node.get("op"), str):
+        return f"a {kind} node has no operator (\"op\")"
+    # required children, and every other child object (the importer reads all of them)
+    children = [(key, node.get(key)) for key in ("left", "right", "input", "value")
+                if key in _CHILDREN.get(kind, ()) or isinstance(node.get(key), dict)]
+    for key, child in children:
+        problem = _tree_problem(child, f"the {key!r} of a {kind} node", depth + 1)
+        if problem is not None:
+            return problem
+    return _leaf_problem(node, kind)
 
 
 def _splits(stem: str) -> list[tuple[str, str]]:

@@ -8,10 +8,12 @@ import importlib
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
+import threading
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, ParamSpec, TypeVar
 
@@ -186,13 +188,110 @@ def _run_body(fn: Callable[P, R], *args: P.args, **kwargs: P.kwargs) -> R:
         sys.exit(EXIT_INTERNAL)
 
 
+# Ctrl-C during a z3 call. z3 installs its own SIGINT handler while it solves: the signal cancels the
+# solver, which returns "unknown" as after a timeout, and Python never hears of it, so a command went on to
+# write a partial result and exit 0. Instead z3's handler is switched off (its `ctrl_c` parameter), so that
+# the signal reaches Python's. Python runs its handlers only between bytecodes, never inside the solver's C
+# call, so a thread woken through the signal wakeup fd interrupts z3 (`Context.interrupt()` is meant to be
+# called from another thread); the solver returns, and the KeyboardInterrupt Python then raises ends the
+# command with exit 130 before anything is written. z3 does not stop every search at once when asked (a
+# long MaxSMT call went on for minutes, with z3's own handler too): if Python has not run its handler
+# INTERRUPT_GRACE seconds after the signal, the main thread is still stuck in C code, and the thread ends
+# the process itself: exit 130, nothing written. A command that handles SIGINT itself (teach) is left alone.
+INTERRUPT_GRACE = 1.0
+
+
+def _interrupt_z3() -> None:
+    z3 = sys.modules.get("z3")
+    if z3 is not None:
+        with contextlib.suppress(Exception):  # no context yet, or z3 already shutting down
+            z3.main_ctx().interrupt()
+
+
+class _Interrupts:
+    """Python's SIGINT handler, which also notes that the main thread got to run it."""
+
+    def __init__(self) -> None:
+        self.handled = threading.Event()
+
+    def handler(self, signum: int, frame: object) -> None:
+        self.handled.set()
+        raise KeyboardInterrupt
+
+    def relay(self, read_fd: int) -> None:
+        """Wait for signals on the wakeup pipe; on SIGINT, stop any running z3 call, and the process if the
+        main thread has not handled the signal INTERRUPT_GRACE seconds later. Ends at EOF."""
+        try:
+            while data := os.read(read_fd, 64):
+                if signal.SIGINT in data and signal.getsignal(signal.SIGINT) == self.handler:
+                    _interrupt_z3()
+                    if not self.handled.wait(INTERRUPT_GRACE):
+                        with contextlib.suppress(OSError):
+                            os.write(sys.stderr.fileno(), b"idipsc: interrupted\n")
+                        os._exit(EXIT_INTERRUPTED)  # the main thread is stuck in C code: no Python cleanup
+        except OSError:
+            pass
+        finally:
+            os.close(read_fd)
+
+
+def _z3_ctrl_c(on: bool) -> None:
+    z3 = sys.modules.get("z3")
+    if z3 is not None:
+        z3.set_param("ctrl_c", on)
+
+
+@contextlib.contextmanager
+def interrupts_reach_solvers() -> Iterator[None]:
+    """Within the block, Ctrl-C interrupts z3 calls with a KeyboardInterrupt (see above).
+
+    z3 is switched over if the command has loaded it (synth and repair load it with their modules), from
+    the main thread only; even where SIGINT is ignored (a background job), z3 must not catch it. The relay
+    runs only where SIGINT has Python's default handler, and no one else (an asyncio loop) uses the wakeup
+    fd.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    had_z3 = "z3" in sys.modules
+    _z3_ctrl_c(False)
+    state = _Interrupts()
+    write_fd = _start_relay(state) if signal.getsignal(signal.SIGINT) is signal.default_int_handler else None
+    try:
+        yield
+    finally:
+        if write_fd is not None:
+            signal.set_wakeup_fd(-1)
+            os.close(write_fd)  # the relay reads EOF and ends
+            if signal.getsignal(signal.SIGINT) == state.handler:
+                signal.signal(signal.SIGINT, signal.default_int_handler)
+        if had_z3:
+            _z3_ctrl_c(True)
+
+
+def _start_relay(state: _Interrupts) -> int | None:
+    """The write end of the wakeup pipe a relay thread listens on; None if the wakeup fd is taken."""
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)  # the signal handler must never block on a full pipe
+    previous = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    if previous != -1:  # someone else's: leave it alone
+        signal.set_wakeup_fd(previous)
+        os.close(read_fd)
+        os.close(write_fd)
+        return None
+    signal.signal(signal.SIGINT, state.handler)
+    threading.Thread(target=state.relay, args=(read_fd,), name="idipsc-sigint", daemon=True).start()
+    return write_fd
+
+
 def guarded(fn: Callable[P, R]) -> Callable[P, R]:
     """Run a command body (see `_run_body`), then print its JSON document if it opened one."""
 
     @functools.wraps(fn)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
-            out = _run_body(fn, *args, **kwargs)
+            with interrupts_reach_solvers():
+                out = _run_body(fn, *args, **kwargs)
         except click.UsageError:
             raise  # the command line is wrong: the usage message on stderr, no document
         except click.ClickException as exc:
@@ -209,5 +308,5 @@ def guarded(fn: Callable[P, R]) -> Callable[P, R]:
 
     return wrapper
 
-__all__ = ["Reporter", "command_name", "current_document", "diagnostic_json", "guarded", "main", "open_document",
-           "write_atomic"]
+__all__ = ["Reporter", "command_name", "current_document", "diagnostic_json", "guarded", "interrupts_reach_solvers",
+           "main", "open_document", "write_atomic"]

@@ -53,7 +53,8 @@ def demo_options(fn: F) -> F:
                      help="pips variable map (JSON or TOML): pips name -> input, e.g. front_p -> "
                           "human_pos[0]."),
         click.option("--mapping", type=click.Path(dir_okay=False), default=None, metavar="FILE",
-                     help="TOML mapping that reads a ROS 2 bag (.mcap) as demonstrations."),
+                     help="TOML mapping that reads a ROS 2 bag (.mcap) as demonstrations (\"ROS 2 bags\" in "
+                          "docs/DEMOS.md)."),
     ]
     out: Callable[..., Any] = wrapper
     for opt in reversed(options):

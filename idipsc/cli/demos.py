@@ -10,6 +10,7 @@ from idipsc.cli.base import Reporter, guarded, main, open_document
 from idipsc.cli.demo_options import DemoOptions, demo_options, domain_option, read_demos, resolve_domain
 from idipsc.demos.info import DemoInfo, demo_info
 from idipsc.demos.load import DEMO_EXTENSIONS, save_demos
+from idipsc.fileio import check_output
 
 
 @main.group("demos")
@@ -79,6 +80,7 @@ def convert_cmd(src: str, dst: str, domain_spec: str | None, demo_opts: DemoOpti
     """
     if Path(dst).suffix.lower() not in DEMO_EXTENSIONS:
         raise click.UsageError(f"{dst}: the output must end in {', '.join(DEMO_EXTENSIONS)}")
+    check_output(dst)
     domain = resolve_domain(domain_spec)
     examples = read_demos([src], domain, demo_opts)
     try:

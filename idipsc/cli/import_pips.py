@@ -9,7 +9,8 @@ from typing import cast
 import click
 
 from idipsc.cli.base import guarded, main
-from idipsc.fileio import write_atomic
+from idipsc.diagnostics import InputFileError, error
+from idipsc.fileio import check_output, write_atomic
 from idipsc.pipeline import compile_file
 from idipsc.pips_import import SEMANTICS, import_pips
 from idipsc.pips_translate import ObstacleInput, Semantics
@@ -17,6 +18,11 @@ from idipsc.pips_translate import ObstacleInput, Semantics
 # The pips social-navigation demonstrations store the humans' poses as a list `human_states`; the pips
 # reader gives it as this array input (absent humans padded far away), which StraightFreePathLength scans.
 DEFAULT_OBSTACLES = ObstacleInput("human_states", 10)
+
+
+# Compiler errors that a pips tree itself causes (an operator applied to operands of the wrong kind or
+# dimension); any other error in the generated text is the importer's own bug.
+_INPUT_FAULTS = frozenset({"type-mismatch", "dim-mismatch", "arity", "bad-exponent"})
 
 
 class ImporterBug(RuntimeError):
@@ -56,12 +62,20 @@ def import_pips_command(folder: Path, output: Path | None, semantics: str, actio
     which operator semantics the file follows. Exit status: 0, or 3 when the folder cannot be read or
     uses an operator that has no .asp form.
     """
+    if output is not None:
+        check_output(output)
     names = [a.strip() for a in actions.split(",") if a.strip()] if actions else None
     text = import_pips(folder, cast(Semantics, semantics), actions=names, obstacles=_obstacles(obstacles))
     target = output if output is not None else folder / "imported.asp"
     comp = compile_file(target, text)
     if not comp.ok:  # the importer must only ever write programs that check
-        details = "; ".join(f"{d.span}: {d.message}" for d in comp.diagnostics if d.is_error)
+        errors = [d for d in comp.diagnostics if d.is_error]
+        details = "; ".join(f"{d.span}: {d.message}" for d in errors)
+        if all(d.code in _INPUT_FAULTS for d in errors):  # the predicates' own types do not fit together
+            raise InputFileError(error("bad-pips", f"{folder}: the predicates do not type-check as .asp: "
+                                                   f"{details}", None,
+                                       "pips stores a type and dimension with each node; these contradict "
+                                       "one another (a damaged or hand-edited file?)"))
         raise ImporterBug(f"the .asp text made from {folder} does not check: {details}")
     if output is None:
         click.echo(text, nl=False)

@@ -11,11 +11,11 @@ from idipsc.analysis.lenient import REPAIR_LENIENCY
 from idipsc.analysis.localize import MIN_SCORE
 from idipsc.analysis.parts import part_scores
 from idipsc.cli.base import EXIT_NO_SOLUTION, Reporter, guarded, main
-from idipsc.cli.check_demos import format_parts
+from idipsc.cli.check_demos import format_parts, switch_lines
 from idipsc.cli.demo_options import DemoOptions, demo_options, read_demos
 from idipsc.demos.examples import Examples
 from idipsc.diagnostics import ProgramError, error
-from idipsc.fileio import write_atomic
+from idipsc.fileio import check_output, write_atomic
 from idipsc.pipeline import Compilation, compile_file
 from idipsc.synth.enumerate import load_feature_spec
 from idipsc.synth.idips import Options, RepairResult, repair
@@ -70,6 +70,8 @@ def _report(res: RepairResult, demos: Examples, explain: bool, parts: list[str])
         f"{a.transition_precision:.3f} → {b.transition_precision:.3f}, closed loop {a.closed_loop:.3f} → "
         f"{b.closed_loop:.3f})"
     )
+    for line in switch_lines(b.switches, indent="", before=a.switches):
+        click.echo(line)
     if res.keep_before is not None and res.keep_after is not None:
         click.echo(f"kept demonstrations: {res.keep_before:.3f} → {res.keep_after:.3f}")
     click.echo(f"changes: {len(res.changes)}")
@@ -185,6 +187,7 @@ def repair_cmd(
     demo_opts: DemoOptions,
 ) -> None:
     """Repair POLICY so that it agrees with DEMOS: parameters first, then predicate extensions."""
+    check_output(output)  # a FIFO, a device, a file as parent: exit 2 now, not after the repair
     text = _read_policy(policy)
     comp = compile_file(policy, text=text)
     if not comp.ok or comp.policy is None:

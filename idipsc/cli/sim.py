@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import click
 
 from idipsc.cli.base import guarded, main, open_document
+from idipsc.fileio import check_output
 from idipsc.sim.oracles import ORACLES
 from idipsc.sim.scenarios import KINDS, TIME_LIMIT, Kind
 
@@ -21,6 +22,7 @@ def _output_kind(path: str, allowed: tuple[str, ...], what: str) -> str:
     suffix = Path(path).suffix.lower()
     if suffix not in allowed:
         raise click.BadParameter(f"{path}: {what} must end in {' or '.join(allowed)}")
+    check_output(path)  # before the simulation, not after it: a FIFO or a file as parent is exit 2 at once
     return suffix
 
 

@@ -5,19 +5,29 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import click
+import numpy as np
 
 from idipsc.analysis.lenient import SYNTH_LENIENCY
 from idipsc.analysis.localize import Localization, localize
 from idipsc.cli.base import EXIT_INTERNAL, EXIT_NO_SOLUTION, Reporter, guarded, main, write_atomic
-from idipsc.demos.examples import Examples
+from idipsc.cli.check_demos import switch_lines
+from idipsc.demos.examples import Examples, IntArray, concat
 from idipsc.diagnostics import Diagnostic, ProgramError, error
 from idipsc.domain import Domain
+from idipsc.fileio import check_output
 from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
-from idipsc.synth.enumerate import FeatureSpec, FeatureSpecError, build_features, load_feature_spec
+from idipsc.synth.enumerate import (
+    FeatureSpec,
+    FeatureSpecError,
+    build_features,
+    load_feature_spec,
+    robot_frame,
+    slot_guards,
+)
+from idipsc.synth.objective import SWITCH_WINDOW, LineEvents
 
 
 def _domain_named(name: str) -> Domain:
@@ -28,32 +38,64 @@ def _domain_named(name: str) -> Domain:
 
 
 def _load(paths: list[str], domain: Domain | None, window: int | None, salvage: bool,
-          expected_by: str | None) -> Examples:
-    """The demonstrations; with a domain (the sketch's or --domain's), a file of another one is exit 3."""
+          expected_by: str | None) -> tuple[Examples, IntArray]:
+    """The demonstrations and the file each example came from; with a domain (the sketch's or --domain's),
+    a file of another one is exit 3."""
     from idipsc.demos import load  # the readers pull in mcap and friends: only when needed
+    from idipsc.demos.window import window_mask
 
-    kwargs: dict[str, Any] = {"salvage": salvage}
-    if window is not None:
-        kwargs["window"] = window
     notes: list[Diagnostic] = []
-    examples = load.load_many(paths, domain, notes=notes, expected_by=expected_by, **kwargs)
+    parts: list[Examples] = []
+    want = domain
+    for p in paths:  # one by one (as load_many does) to know where each file's examples are
+        parts.append(load.load_many([p], want, notes=notes, expected_by=expected_by if domain is not None
+                                    else None, salvage=salvage))
+        want = want or parts[-1].domain
     Reporter().emit(notes)  # what --salvage kept, defaults filled in: warnings, on stderr
-    return examples
+    examples = concat(parts) if len(parts) > 1 else parts[0]
+    groups = np.concatenate([np.full(len(x), k, dtype=np.int64) for k, x in enumerate(parts)])
+    if window is not None:
+        keep = window_mask(examples, window)
+        examples, groups = examples.subset(keep), groups[keep]
+    return examples, groups
+
+
+def _events(e: LineEvents | None) -> str:
+    return "—" if e is None else f"{e.caught}/{e.demonstrated} caught, {e.spurious} spurious"
+
+
+def _rule_lines(r: ldips.RuleReport) -> list[str]:
+    if r.kept:
+        state = ""
+    elif r.held_out is not None:
+        state = "  (left out: on data it was not fitted to it switches wrongly as often as rightly, or more)"
+    elif r.fitted is not None:
+        state = "  (left out: it gains too few switches for its atoms)"
+    else:
+        state = "  (left out: no predicate beats staying)"
+    flag = "  [timed out]" if r.timed_out else ""
+    lines = [f"  {r.source} -> {r.target}: {r.text}",
+             f"      score {r.score:.4f} on {r.positives} pos / {r.negatives} neg{state}{flag}"]
+    if r.fitted is not None:
+        lines.append(f"      switches: fitted {_events(r.fitted)}; held out {_events(r.held_out)}")
+    if r.margins:
+        lines.append("      margins: " + ", ".join(f"{name} {m:.3g}" for name, m in r.margins))
+    return lines
 
 
 def _report(out: ldips.SynthOutput, loc: Localization | None, seconds: float, n_features: int,
-            enumerated: int) -> list[str]:
+            enumerated: int, validation: str | None = None) -> list[str]:
     lines = [f"idipsc synth: {n_features} features ({enumerated} enumerated), {seconds:.2f} s"]
+    if validation is not None:
+        lines.append(f"  choices checked: {validation}")
     for r in out.rules:
-        state = "" if r.kept else "  (left out: no predicate beats staying)"
-        flag = "  [timed out]" if r.timed_out else ""
-        lines.append(f"  {r.source} -> {r.target}: {r.text}")
-        lines.append(f"      score {r.score:.4f} on {r.positives} pos / {r.negatives} neg{state}{flag}")
+        lines.extend(_rule_lines(r))
     if loc is not None:
         lines.append(f"  satisfaction {loc.satisfaction:.4f} (always stay {loc.baseline_stay:.4f}), "
                      f"transition recall {loc.transition_recall:.3f}, "
                      f"precision {loc.transition_precision:.3f}, "
                      f"closed loop {loc.closed_loop:.4f}, on {loc.examples} examples")
+        lines.extend(switch_lines(loc.switches))
     if out.timed_out:
         lines.append("  out of time: this is the best found so far")
     return lines
@@ -83,12 +125,20 @@ def _report(out: ldips.SynthOutput, loc: Localization | None, seconds: float, n_
               help="steps before a demonstrated switch whose 'stay' labels do not count against its line "
                    "(the demonstrator's reaction delay)")
 @click.option("--salvage", is_flag=True, help="read damaged demonstration files up to the first bad record")
+@click.option("--objective", type=click.Choice(["switches", "examples"]), default="switches", show_default=True,
+              help="score lines in switches made right and wrong, checked on files (or episodes) they were not "
+                   "fitted to; or in examples, as the library's experiments do")
+@click.option("--switch-window", type=click.IntRange(0), default=SWITCH_WINDOW, show_default=True, metavar="K",
+              help="a predicted switch matches a demonstrated one within ±K steps (learning and the report)")
 @guarded
 def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str | None, feature_depth: int,
                   max_atoms: int, features_file: str | None, timeout: float | None, min_score: float,
-                  write_partial: bool, jobs: int, window: int | None, leniency: int, salvage: bool) -> None:
+                  write_partial: bool, jobs: int, window: int | None, leniency: int, salvage: bool,
+                  objective: str, switch_window: int) -> None:
     """Synthesize a policy from demonstrations, or fill the holes of SKETCH.asp (first argument)."""
     start = time.monotonic()
+    if output is not None:
+        check_output(output)  # a FIFO, a device, a file as parent: exit 2 now, not after the search
     sketch = inputs[0] if inputs[0].endswith(".asp") else None
     demos = list(inputs[1:] if sketch else inputs)
     if not demos:
@@ -116,13 +166,18 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
         domain = _domain_named(domain_name) if domain_name is not None else None
         if domain is None and not all(d.endswith(".json") for d in demos):
             raise click.UsageError("give --domain NAME (only pips .json files carry their own domain)")
-    examples = _load(demos, domain, window, salvage, sketch or domain_name)
+    examples, groups = _load(demos, domain, window, salvage, sketch or domain_name)
+    sequential = objective == "switches"
+    frame = robot_frame(examples) if sequential else None
     try:
-        features = build_features(examples, depth=feature_depth, restrict=spec)
+        features = build_features(examples, depth=feature_depth, restrict=spec, frame=frame,
+                                  guards=slot_guards(examples, frame) if sequential else ())
     except FeatureSpecError as exc:
         raise click.BadParameter(str(exc), param_hint="--features") from exc
     opts = ldips.Options(max_atoms=max_atoms, deadline=None if timeout is None else start + timeout,
-                         call_timeout=timeout, jobs=jobs, leniency=leniency)
+                         call_timeout=timeout, jobs=jobs, leniency=leniency,
+                         objective="switches" if sequential else "examples", switch_window=switch_window)
+    validation = ldips.validation_folds(examples, groups)[1] if sequential and comp is None else None
     out_path = output or (sketch or "synthesized.asp")
     if comp is not None:
         try:
@@ -130,7 +185,7 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
         except ldips.SketchError as exc:
             raise ProgramError(error("has-holes", f"cannot fill this sketch: {exc}", None)) from exc
     else:
-        rules, reports, timed_out = ldips.synthesize_policy(examples, features, opts)
+        rules, reports, timed_out = ldips.synthesize_policy(examples, features, opts, groups)
         names = ", ".join(Path(d).name for d in demos)
         header = f"// synthesized by idipsc synth from {len(examples)} examples ({names})\n"
         text = ldips.policy_text(examples.domain, rules, header)
@@ -145,8 +200,8 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
             click.echo(f"  {d.message}", err=True)
         sys.exit(EXIT_INTERNAL)
     same_actions = checked.policy.domain.actions == examples.domain.actions
-    loc = localize(checked.policy, examples) if same_actions else None
-    for line in _report(out, loc, time.monotonic() - start, len(features), features.enumerated):
+    loc = localize(checked.policy, examples, tolerance=switch_window) if same_actions else None
+    for line in _report(out, loc, time.monotonic() - start, len(features), features.enumerated, validation):
         click.echo(line, err=True)
     below = loc is not None and loc.satisfaction < min_score
     if (out.timed_out or below) and not write_partial:

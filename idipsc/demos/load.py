@@ -79,7 +79,7 @@ def _mcap_declared(path: Path) -> Declared | None:
 def _jsonl_declared(path: Path) -> Declared | None:
     """The domain in a JSON-lines file's header line (files written by hand may have none)."""
     try:
-        with path.open(encoding="utf-8") as f:
+        with path.open(encoding="utf-8-sig") as f:  # as the reader, it takes a byte-order mark
             first = next((line for line in f if line.strip()), None)
         head = json.loads(first) if first is not None else None
     except (OSError, UnicodeDecodeError, ValueError, RecursionError):
@@ -178,7 +178,8 @@ def load_demos(path: str | Path, domain: Domain | None, *, salvage: bool = False
     if varmap is not None and ext != ".json":
         raise input_error(file, "a variable map (--varmap) applies to pips .json files only")
     if mapping is not None and ext != ".mcap":
-        raise input_error(file, "a ROS 2 mapping (--mapping) applies to .mcap bags only")
+        raise input_error(file, "a ROS 2 mapping (--mapping) applies to .mcap bags only",
+                          hint='see "ROS 2 bags" in docs/DEMOS.md')
     if domain is not None and expected_by is not None and mapping is None:  # a ROS 2 mapping makes its domain
         check_domain(path, domain, expected_by)
     if ext == ".mcap":

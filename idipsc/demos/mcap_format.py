@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from mcap.decoder import DecoderFactory as McapDecoderFactory
-from mcap.records import Schema
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from idipsc.demos import fixed
@@ -36,7 +36,7 @@ from idipsc.demos.validate import (
     input_error,
     where_of,
 )
-from idipsc.diagnostics import Diagnostic, InputFileError
+from idipsc.diagnostics import Diagnostic, InputFileError, Severity
 from idipsc.domain import Domain
 from idipsc.fileio import write_atomic
 
@@ -142,7 +142,8 @@ def _header(file: str, sc: Scan, domain: Domain | None,
         if sc.damage is not None:
             raise _damage_error(file, sc.damage, 0)
         raise input_error(file, f"the file has no {METADATA_NAME!r} metadata record: it is not an idips "
-                                "demonstration file", hint="a ROS 2 bag is read with --mapping FILE.toml")
+                                "demonstration file",
+                          hint='a ROS 2 bag is read with --mapping FILE.toml (see "ROS 2 bags" in docs/DEMOS.md)')
     version = meta.get("format")
     if version != FORMAT:
         raise input_error(file, f"unsupported demonstration format {version!r}; this idipsc reads {FORMAT!r}",
@@ -170,6 +171,7 @@ def _header(file: str, sc: Scan, domain: Domain | None,
             raise input_error(file, f"cannot rebuild the domain from the file's schema: {exc}",
                               hint="give the policy the demonstrations belong to") from None
         file_domain = None
+    _same_domain(file, sc, demo, schema)
     parse_domain = file_domain if file_domain is not None else domain
     assert parse_domain is not None
     layout = None
@@ -181,6 +183,26 @@ def _header(file: str, sc: Scan, domain: Domain | None,
         except (KeyError, ValueError):
             layout = None  # only a speed hint: without it every message takes the general path
     return parse_domain, file_domain, layout, {c.id for c in demo}
+
+
+def _schema_domain(data: bytes) -> Domain | None:
+    try:
+        return domain_from_schema(data, "")
+    except SchemaError:
+        return None
+
+
+def _same_domain(file: str, sc: Scan, demo: Sequence[Channel], first: Schema) -> None:
+    """Several /idips/demo channels (recordings merged into one file) must be of one domain."""
+    for ch in demo[1:]:
+        schema = sc.schemas.get(ch.schema_id)
+        if schema is not None and ch.message_encoding == "json" and _schema_domain(schema.data) == \
+                _schema_domain(first.data):
+            continue
+        what = "another domain" if schema is not None and schema.name == SCHEMA_NAME else "another schema"
+        raise input_error(file, f"the file holds {len(demo)} {TOPIC} channels, and channel {ch.id} is of {what} "
+                                f"than channel {demo[0].id}: it joins recordings of different domains",
+                          hint="keep each recording in its own file")
 
 
 def _slow(rows: Sequence[tuple[int, bytes, float]], domain: Domain) -> tuple[Columns, int, Problem | None]:
@@ -277,12 +299,87 @@ def read_mcap(path: str | Path, domain: Domain | None = None, *, salvage: bool =
     if reader.pending is None and sc.damage is not None:
         reader.pending = _damage_error(file, sc.damage, reader.read)
     parse_domain = reader.domain
-    cols, numbers = _in_log_time_order(concat_columns(parse_domain, reader.parts), reader.times)
+    cols, times = _recordings_apart(file, reader, notes)
+    cols, numbers = _in_log_time_order(cols, [times])
     examples = finish(parse_domain, cols, file, "message", salvage=salvage, notes=notes,
                       pending=reader.pending, numbers=numbers)
     if domain is not None:
         return conform(examples, domain, file, salvage=salvage, notes=notes)
     return examples
+
+
+def _first_repeat(channels: np.ndarray, seqs: np.ndarray) -> tuple[int, int] | None:
+    """The first message (in file order) whose sequence number an earlier message of its channel has, and
+    that earlier one; None if there is none, or if the writer gives every message the same number."""
+    found: tuple[int, int] | None = None
+    for c in np.unique(channels).tolist():
+        rows = np.flatnonzero(channels == c)
+        s = seqs[rows]
+        if len(s) < 2 or bool((s == s[0]).all()):
+            continue  # numbered alike: the writer does not count its messages
+        _, first = np.unique(s, return_index=True)
+        if len(first) == len(s):
+            continue
+        repeated = np.ones(len(s), dtype=bool)
+        repeated[first] = False
+        k = int(np.argmax(repeated))
+        j = int(np.flatnonzero(s[:k] == s[k])[0])
+        if found is None or rows[k] < found[0]:
+            found = (int(rows[k]), int(rows[j]))
+    return found
+
+
+def _recordings_apart(file: str, reader: _Decoder, notes: list[Diagnostic] | None) -> tuple[Columns, np.ndarray]:
+    """The columns of all good messages, in file order, with their log times, such that two recordings
+    joined into one file (`mcap merge`, `mcap concat`) never mix their episodes.
+
+    Each /idips/demo channel is one recording: with several, the episodes of each after the first are
+    renumbered to follow those before (a warning says so). Within one channel, a writer that numbers its
+    messages never repeats a sequence number; a repeat means recordings were joined into the channel, where
+    nothing tells their messages apart: that is an error at the repeating message (exit 3; --salvage keeps
+    the messages before it).
+    """
+    cols = concat_columns(reader.domain, reader.parts)
+    reader.parts = []
+    times = np.concatenate(reader.times) if reader.times else np.zeros(0, dtype=np.uint64)
+    channels = np.concatenate(reader.channels) if reader.channels else np.zeros(0, dtype=np.int64)
+    seqs = np.concatenate(reader.sequences) if reader.sequences else np.zeros(0, dtype=np.uint32)
+    repeat = _first_repeat(channels, seqs)
+    if repeat is not None:
+        k, j = repeat
+        reader.pending = input_error(
+            file, f"sequence number {int(seqs[k])} on {TOPIC} again, as in message {j + 1}: "
+                  "the file joins recordings (as `mcap merge` or `mcap concat` do), whose episode numbers "
+                  "collide", unit="message", number=k + 1, episode=int(cols.episode[k]),
+            t=float(cols.t[k]),
+            hint="read each recording from its own file: `idipsc check POLICY a.mcap b.mcap` keeps their "
+                 "episodes apart; --salvage keeps the messages before this one")
+        cols, times, channels = cols.head(k), times[:k], channels[:k]
+    _renumber_channels(file, cols, channels, notes)
+    return cols, times
+
+
+def _renumber_channels(file: str, cols: Columns, channels: np.ndarray, notes: list[Diagnostic] | None) -> None:
+    """Episodes of each demo channel after the first moved past the ones before (in place)."""
+    ids = np.unique(channels).tolist()
+    if len(ids) < 2:
+        return
+    highest = int(cols.episode[channels == ids[0]].max())
+    for c in ids[1:]:
+        mask = channels == c
+        lo, hi = int(cols.episode[mask].min()), int(cols.episode[mask].max())
+        shift = highest + 1 - lo
+        if highest + 1 + (hi - lo) >= 2**63:
+            raise input_error(file, f"the file holds {len(ids)} recordings ({TOPIC} channels) whose episode "
+                                    "numbers cannot be renumbered apart: they run past the largest integer",
+                              hint="keep each recording in its own file")
+        cols.episode[mask] += shift
+        highest = highest + 1 + (hi - lo)
+    if notes is not None:
+        notes.append(Diagnostic("bad-demos", f"the file holds {len(ids)} recordings ({len(ids)} {TOPIC} "
+                                             "channels, as `mcap merge` writes them); the episodes of each "
+                                             "after the first are renumbered to follow the ones before",
+                                None, severity=Severity.WARNING, location=file))
 
 
 def _in_log_time_order(cols: Columns, times: Sequence[np.ndarray]) -> tuple[Columns, list[int] | None]:
@@ -316,6 +413,8 @@ class _Decoder:
         self.header: tuple[Domain, Domain | None, fixed.Layout | None, set[int]] | None = None
         self.parts: list[Columns] = []
         self.times: list[np.ndarray] = []  # each part's log times
+        self.channels: list[np.ndarray] = []  # each part's channel id, per message
+        self.sequences: list[np.ndarray] = []  # each part's sequence numbers
         self.pending: InputFileError | None = None
         self.read = 0
 
@@ -340,6 +439,9 @@ class _Decoder:
             cols, bad = _decode_batch(seg, lo, hi, self.read + 1, parse_domain, layout)
             self.parts.append(cols)
             self.times.append(seg.log_time[lo:lo + len(cols)])
+            self.channels.append(np.full(len(cols), seg.channel, dtype=np.int64))
+            seqs = seg.sequence[lo:lo + len(cols)] if seg.sequence is not None else np.zeros(len(cols), np.uint32)
+            self.sequences.append(seqs)
             if bad is not None:
                 number, problem, payload = bad
                 ep, t = _where(payload)

@@ -21,6 +21,7 @@ from mcap.stream_reader import CRCValidationError
 # that catches them, and turns each into a `Damage` that says where the readable part of the file ends.
 U8 = npt.NDArray[np.uint8]
 U64 = npt.NDArray[np.uint64]
+U32 = npt.NDArray[np.uint32]
 _MSG_HEAD = 22  # channel id (2), sequence (4), log time (8), publish time (8)
 MAGIC = b"\x89MCAP0\r\n"
 _MAX_CHUNK = 1 << 30  # refuse to inflate a chunk that claims more than this (a corrupt size field)
@@ -43,6 +44,7 @@ class Segment:
     log_time: U64
     rows: U8 | None = None
     payloads: list[bytes] | None = None
+    sequence: U32 | None = None  # each message's sequence number, as its writer numbered it
 
     def __len__(self) -> int:
         return int(self.log_time.shape[0])
@@ -170,6 +172,7 @@ class _Collector:
         self.ids: set[int] = set()
         self._cur: Segment | None = None
         self._times: list[int] = []
+        self._seqs: list[int] = []
         self._payloads: list[bytes] = []
         self.ready: list[Segment] = []  # complete segments not yet handed out
 
@@ -185,23 +188,26 @@ class _Collector:
     def flush(self) -> None:
         if self._cur is not None and self._times:
             self._cur.log_time = np.array(self._times, dtype=np.uint64)
+            self._cur.sequence = np.array(self._seqs, dtype=np.uint32)
             self._cur.payloads = self._payloads
             self.ready.append(self._cur)
-        self._cur, self._times, self._payloads = None, [], []
+        self._cur, self._times, self._seqs, self._payloads = None, [], [], []
 
-    def message(self, cid: int, log_time: int, payload: bytes) -> None:
+    def message(self, cid: int, seq: int, log_time: int, payload: bytes) -> None:
         if cid not in self.ids:
             return
         if self._cur is None or self._cur.channel != cid:
             self.flush()
             self._cur = Segment(cid, np.zeros(0, dtype=np.uint64))
         self._times.append(log_time)
+        self._seqs.append(seq)
         self._payloads.append(payload)
 
     def rows(self, cid: int, block: U8) -> None:
         self.flush()
         times = np.ascontiguousarray(block[:, 15:23]).view("<u8")[:, 0].astype(np.uint64)
-        self.ready.append(Segment(cid, times, rows=block[:, 9 + _MSG_HEAD:]))
+        seqs = np.ascontiguousarray(block[:, 11:15]).view("<u4")[:, 0].astype(np.uint32)
+        self.ready.append(Segment(cid, times, rows=block[:, 9 + _MSG_HEAD:], sequence=seqs))
 
 
 def _stride_block(data: bytes, pos: int, cid: int, length: int) -> U8 | None:
@@ -227,13 +233,13 @@ def _chunk_records(data: bytes, col: _Collector) -> None:
         if op == Opcode.MESSAGE:
             if length < _MSG_HEAD:
                 raise Damage("corrupt data: a message record is too short", pos)
-            cid, _seq, log_time = struct.unpack_from("<HIQ", data, body)
+            cid, seq, log_time = struct.unpack_from("<HIQ", data, body)
             if cid in col.ids:
                 block = _stride_block(data, pos, cid, length)
                 if block is not None:
                     col.rows(cid, block)
                     return
-            col.message(cid, log_time, data[body + _MSG_HEAD:end])
+            col.message(cid, seq, log_time, data[body + _MSG_HEAD:end])
         elif op == Opcode.CHANNEL:
             col.channel(Channel.read(ReadDataStream(io.BytesIO(data[body:end]))))
         elif op == Opcode.SCHEMA:
@@ -279,8 +285,8 @@ def iter_scan(data: bytes, wanted: Callable[[Channel], bool], out: Scan) -> Iter
             elif op == Opcode.MESSAGE:
                 if length < _MSG_HEAD:
                     raise Damage("corrupt data: a message record is too short", pos)
-                cid, _seq, log_time = struct.unpack_from("<HIQ", data, body)
-                col.message(cid, log_time, data[body + _MSG_HEAD:end])
+                cid, seq, log_time = struct.unpack_from("<HIQ", data, body)
+                col.message(cid, seq, log_time, data[body + _MSG_HEAD:end])
             elif op == Opcode.CHUNK:
                 try:
                     _chunk_records(_inflate(*_chunk(data, body, end)), col)

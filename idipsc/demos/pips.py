@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from idipsc.demos.examples import Examples
-from idipsc.demos.validate import DEFAULT_DT, Array, Columns, finish, input_error
+from idipsc.demos.validate import DEFAULT_DT, Array, Columns, describe_value, finish, input_error
 from idipsc.diagnostics import Diagnostic, Severity
 from idipsc.domain import Domain, InputSpec
 from idipsc.fileio import write_atomic
@@ -54,6 +54,33 @@ PIPS_SOCNAV_MAP: Mapping[str, str] = {
     "DoorState": "door_open > 1", "DoorPose": "door_pos",
 }
 ABSENT_BEYOND = 1000.0  # m: a human slot farther than this is pips' "empty slot" sentinel
+# Read with their own domain, the `del_*` recordings are in the world frame: the robot's position and
+# heading (radians, stored without an angle dimension) are these inputs. Synthesis reads every other
+# position relative to them (synth.enumerate.RobotFrame).
+PIPS_ROBOT_POSES: tuple[tuple[str, str], ...] = (("bot_pose", "bot_theta"), ("robot_pose", "robot_theta"))
+# A pips position and the velocity recorded for the same slot (`front_p`/`front_v`, `target_pose`/
+# `target_vel`): an empty slot's velocity is garbage too, so both are guarded by the position.
+PIPS_VELOCITY_SUFFIXES: tuple[tuple[str, str], ...] = (("_p", "_v"), ("_pose", "_vel"))
+
+
+def robot_pose_inputs(domain: Domain) -> tuple[str, str] | None:
+    """(position, heading) inputs of a world-frame pips domain, or None (a robot-frame or other domain)."""
+    for pos, heading in PIPS_ROBOT_POSES:
+        p, h = domain.input(pos), domain.input(heading)
+        if p is not None and h is not None and p.kind == "vec" and p.size is None and h.kind == "num":
+            return pos, heading
+    return None
+
+
+def velocity_of(domain: Domain, position: str) -> str | None:
+    """The velocity input recorded with a position input (pips naming), if the domain has it."""
+    for p_suffix, v_suffix in PIPS_VELOCITY_SUFFIXES:
+        if position.endswith(p_suffix):
+            name = position[: -len(p_suffix)] + v_suffix
+            spec = domain.input(name)
+            if spec is not None and spec.kind == "vec":
+                return name
+    return None
 FAR = (100.0, 0.0)  # m: where socnav puts absent humans and missing doors
 _TYPES = {"NUM": "num", "VEC": "vec", "BOOL": "bool"}
 _TIME_NAMES = ("t", "time", "stamp")
@@ -156,16 +183,33 @@ def pips_domain(path: str | Path) -> PipsFile:
     return PipsFile(Domain("pips", tuple(actions), tuple(inputs)), skipped, steps, time_var)
 
 
+def _number(x: object) -> float | None:
+    """`x` as a float if it is a JSON number a float can hold (not a bool, not 1e400 written as an integer)."""
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return None
+    try:
+        return float(x)
+    except OverflowError:
+        return None
+
+
 def _value(spec_kind: str, entry: dict[str, object], name: str, file: str, i: int) -> object:
+    """A variable's value at timestep i, checked: of its kind, and finite (pips stores no NaN)."""
     v = entry.get("value")
-    ok = (isinstance(v, bool) if spec_kind == "bool" else
-          isinstance(v, (int, float)) and not isinstance(v, bool) if spec_kind == "num" else
-          isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                     for x in v))
+    if spec_kind == "bool":
+        ok, numbers = isinstance(v, bool), []
+    else:
+        items = [v] if spec_kind == "num" else v if isinstance(v, list) and len(v) == 2 else [None]
+        numbers = [_number(x) for x in items]
+        ok = None not in numbers
     if not ok:
-        raise input_error(file, f"variable {name} should be {spec_kind.upper()}, got {v!r}", unit="timestep",
-                          number=i + 1)
-    return v
+        raise input_error(file, f"variable {name} should be {spec_kind.upper()}, got {describe_value(v)}",
+                          unit="timestep", number=i + 1)
+    if not all(math.isfinite(x) for x in numbers if x is not None):
+        raise input_error(file, f"variable {name} is not finite: {describe_value(v)}", unit="timestep",
+                          number=i + 1, hint="values must be finite numbers; pips stores an absent human far "
+                                             "away, never as NaN or infinity")
+    return v if spec_kind == "bool" else numbers[0] if spec_kind == "num" else numbers
 
 
 def read_varmap(path: str | Path) -> dict[str, str]:
@@ -186,7 +230,22 @@ def read_varmap(path: str | Path) -> dict[str, str]:
                           hint='a JSON object like {"front_p": "human_pos[0]"}') from None
     if not isinstance(raw, dict) or not all(isinstance(v, str) for v in raw.values()):
         raise input_error(file, "the variable map should map pips names to input names (strings)")
+    for src, dst in raw.items():
+        m = _TARGET.fullmatch(dst)
+        if m is None or (m.group(3) is not None and _threshold(m.group(3)) is None):
+            raise input_error(file, f"the variable map sends {src} to {dst!r}, which is not INPUT, INPUT[i] or "
+                                    "INPUT > NUMBER", hint='e.g. "front_p": "human_pos[0]", "DoorState": '
+                                                           '"door_open > 1"')
     return dict(raw)
+
+
+def _threshold(text: str) -> float | None:
+    """The NUMBER of a map target `INPUT > NUMBER`, if it is a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
 
 
 def _mapped(pf: PipsFile, file: str, varmap: Mapping[str, str], want: Domain,
@@ -213,7 +272,10 @@ def _mapped(pf: PipsFile, file: str, varmap: Mapping[str, str], want: Domain,
         if (slot is None) != (spec.size is None) or (slot is not None and slot >= (spec.size or 0)):
             raise input_error(file, f"{dst!r} does not name one value of input {spec.name} ({spec.kind}"
                                     f"{f'[{spec.size}]' if spec.size else ''})", code="domain-mismatch")
-        threshold = float(m.group(3)) if m.group(3) is not None else None
+        threshold = _threshold(m.group(3)) if m.group(3) is not None else None
+        if m.group(3) is not None and threshold is None:
+            raise input_error(file, f"the variable map sends {src} to {dst!r}, whose threshold is not a number",
+                              code="domain-mismatch")
         src_kind = _TYPES.get(str(per_step[0][name].get("type")))
         need = "num" if threshold is not None else spec.kind
         if src_kind != need:
@@ -269,10 +331,12 @@ def _obstacle_lists(pf: PipsFile, file: str, want: Domain, cols: dict[str, Array
                                   hint=f"import the policy with --obstacles {spec.name}[{len(poses)}] or more")
             for j, item in enumerate(poses):
                 pose = item.get("pose") if isinstance(item, dict) else None
-                if not (isinstance(pose, list) and len(pose) == 2):
-                    raise input_error(file, f"timestep {i + 1}: {spec.name}[{j}] has no [x, y] pose",
+                xy = [_number(x) for x in pose] if isinstance(pose, list) and len(pose) == 2 else [None]
+                if None in xy or not all(math.isfinite(x) for x in xy if x is not None):
+                    raise input_error(file, f"{spec.name}[{j}] has no [x, y] pose of finite numbers, got "
+                                            f"{describe_value(pose)}", unit="timestep", number=i + 1,
                                       code="bad-demos")
-                out[i, j] = (float(pose[0]), float(pose[1]))
+                out[i, j] = xy
         filled[spec.name][...] = True
 
 
@@ -319,7 +383,8 @@ def _examples(pf: PipsFile, file: str, domain: Domain, inputs: dict[str, Array],
             out[i] = index[a]
     t = np.arange(n, dtype=np.float64) * DEFAULT_DT
     if pf.time_var is not None:
-        t = np.array([float(_entries(s)[pf.time_var]["value"]) for s in pf.steps])  # type: ignore[arg-type]
+        t = np.array([_value("num", _entries(s)[pf.time_var], pf.time_var, file, i)
+                      for i, s in enumerate(pf.steps)], dtype=np.float64)
     source = f"pips:{Path(file).stem}"
     cols = Columns(inputs, prev, nxt, np.zeros(n, dtype=np.int64), t, np.ones(n), [source] * n, None)
     return finish(domain, cols, file, "timestep", salvage=False, notes=notes)
@@ -341,7 +406,20 @@ def read_pips(path: str | Path, varmap: Mapping[str, str] | None = None, target_
     want = target_domain if target_domain is not None else pf.domain
     if varmap is None:
         varmap = PIPS_SOCNAV_MAP if want.name == "socnav" else {s.name: s.name for s in want.inputs}
-    return _mapped(pf, file, varmap, want, notes)
+    # The names `pips_text` writes fill their inputs first, so that a file idipsc wrote reads back whole
+    # (its humans, its door); the map's own entries come after, and win where both fill an input.
+    return _mapped(pf, file, {**_written_names(pf, want), **varmap}, want, notes)
+
+
+def _written_names(pf: PipsFile, want: Domain) -> dict[str, str]:
+    """The file's variables named as `pips_text` names the inputs of `want`: NAME, and NAME_j for slot j."""
+    have = _entries(pf.steps[0])
+    out: dict[str, str] = {}
+    for spec in want.inputs:
+        names = [(spec.name, spec.name)] if spec.size is None else [
+            (f"{spec.name}_{j}", f"{spec.name}[{j}]") for j in range(spec.size)]
+        out.update((src, dst) for src, dst in names if src in have)
+    return out
 
 
 def pips_text(examples: Examples) -> str:

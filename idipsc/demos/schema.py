@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from fractions import Fraction
 from typing import cast
@@ -19,6 +20,10 @@ _DRAFT = "https://json-schema.org/draft/2020-12/schema"
 _KINDS: tuple[InputKind, ...] = ("num", "vec", "bool")
 # Message keys with a meaning; any other top-level key is kept as an "extra" and ignored.
 KNOWN_KEYS = frozenset({"episode", "t", "prev", "next", "state", "weight", "source"})
+# The most numbers one example may hold, over all its inputs. A schema is only a claim: without a bound, one
+# declaring `size: 1000000000` makes the reader lay out (and allocate) gigabytes before any message is read.
+# Real domains hold tens of values (socnav: 32); pips obstacle lists hold tens.
+MAX_VALUES = 1 << 16
 
 
 def _scalar_schema(spec: InputSpec) -> dict[str, object]:
@@ -102,6 +107,8 @@ def _spec(name: str, body: object) -> InputSpec:
         raise SchemaError(f"input {name!r} has unknown kind {kind!r}")
     if size is not None and (not isinstance(size, int) or isinstance(size, bool) or size < 1):
         raise SchemaError(f"input {name!r} has bad size {size!r}")
+    if size is not None and size > MAX_VALUES:
+        raise SchemaError(f"input {name!r} declares {size} values; an example holds at most {MAX_VALUES}")
     return InputSpec(name, kind, _dim(info.get("dim")), size)
 
 
@@ -130,7 +137,11 @@ def domain_from_schema(data: bytes | str, name: str | None = None) -> Domain:
     dname = name if name is not None else raw.get("x-domain")
     if not isinstance(dname, str):
         raise SchemaError("the schema names no domain")
-    return Domain(dname, tuple(actions), tuple(_spec(k, v) for k, v in state.items()))
+    inputs = tuple(_spec(k, v) for k, v in state.items())
+    total = sum(math.prod(s.shape) for s in inputs)
+    if total > MAX_VALUES:
+        raise SchemaError(f"the inputs declare {total} values per example; an example holds at most {MAX_VALUES}")
+    return Domain(dname, tuple(actions), inputs)
 
 
 def describe_spec(spec: InputSpec) -> str:

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from idipsc.demos.examples import Examples, FloatArray, InputArray, IntArray, concat_input
 from idipsc.demos.schema import KNOWN_KEYS, describe_spec
@@ -101,6 +103,11 @@ def _got(v: object) -> str:
     return {"True": "true", "False": "false", "None": "null"}.get(text, text)
 
 
+def describe_value(v: object) -> str:
+    """A value as a diagnostic quotes it: short, in JSON's words (true, null, a list of 3)."""
+    return _got(v)
+
+
 def _scalar(spec: InputSpec, v: object) -> object:
     if spec.kind == "bool":
         if not isinstance(v, bool):
@@ -115,8 +122,40 @@ def _scalar(spec: InputSpec, v: object) -> object:
     return [float(v[0]), float(v[1])]
 
 
+def _is_vec(v: object) -> bool:
+    return type(v) is list and len(v) == 2 and type(v[0]) is float and type(v[1]) is float
+
+
+def _is_float(v: object) -> bool:
+    return type(v) is float
+
+
+def _is_bool(v: object) -> bool:
+    return type(v) is bool
+
+
+_PLAIN: dict[str, Callable[[object], bool]] = {"num": _is_float, "vec": _is_vec, "bool": _is_bool}
+
+
+@functools.cache
+def _plain_test(kind: str, size: int | None) -> Callable[[object], bool]:
+    """Whether a value is already in the form `check_value` returns: floats (not ints, which may be too large
+    for one), [x, y] lists of floats, bools. Most values are, and testing `type(...) is` is several times
+    faster than checking and converting them (a million JSON lines are 10 million values)."""
+    inner = _PLAIN[kind]
+    if size is None:
+        return inner
+
+    def test(v: object) -> bool:
+        return type(v) is list and len(v) == size and all(inner(x) for x in v)
+
+    return test
+
+
 def check_value(spec: InputSpec, v: object) -> object:
     """The value of one input in plain Python form (floats, [x, y] lists, bools); Problem if misshapen."""
+    if _plain_test(spec.kind, spec.size)(v):  # by kind and size: hashing a spec (its Dim) is slow
+        return v
     try:
         if spec.size is None:
             return _scalar(spec, v)
@@ -227,6 +266,8 @@ def empty_columns(domain: Domain) -> Columns:
 
 
 def concat_columns(domain: Domain, parts: Sequence[Columns]) -> Columns:
+    """The parts end to end. The parts are emptied as they are joined, input by input, so that the peak
+    is the result plus one input's parts, not twice the whole (1 M socnav examples are 200 MB)."""
     parts = [p for p in parts if len(p)]
     if not parts:
         return empty_columns(domain)
@@ -235,24 +276,101 @@ def concat_columns(domain: Domain, parts: Sequence[Columns]) -> Columns:
     extra: list[dict[str, object]] | None = None
     if any(p.extra is not None for p in parts):
         extra = [e for p in parts for e in (p.extra if p.extra is not None else [{}] * len(p))]
-    return Columns(
-        {s.name: concat_input([p.inputs[s.name] for p in parts]) for s in domain.inputs},
-        np.concatenate([p.prev for p in parts]), np.concatenate([p.next for p in parts]),
-        np.concatenate([p.episode for p in parts]), np.concatenate([p.t for p in parts]),
-        np.concatenate([p.weight for p in parts]), [s for p in parts for s in p.source], extra,
-    )
+    inputs: dict[str, Array] = {}
+    for s in domain.inputs:
+        inputs[s.name] = concat_input([p.inputs.pop(s.name) for p in parts])
+    source = [s for p in parts for s in p.source]
+    return Columns(inputs, np.concatenate([p.prev for p in parts]), np.concatenate([p.next for p in parts]),
+                   np.concatenate([p.episode for p in parts]), np.concatenate([p.t for p in parts]),
+                   np.concatenate([p.weight for p in parts]), source, extra)
+
+
+_RESERVE = 1 << 31  # bytes of address space a ColumnBuffer reserves at first
+
+
+class ColumnBuffer:
+    """Columns filled batch by batch into arrays made once for `capacity` rows (more rows double them).
+
+    np.empty reserves the memory without touching it, so rows never written cost nothing; a reader that
+    knows an upper bound (the line count of a JSON-lines file) then holds each example once, where joining
+    batches at the end (`concat_columns`) holds them twice for a while.
+    """
+
+    def __init__(self, domain: Domain, capacity: int) -> None:
+        self.domain = domain
+        self.n = 0
+        row = sum(8 * math.prod(s.shape) for s in domain.inputs) + 40
+        cap = max(1, min(capacity, _RESERVE // row))  # a bound that is only a guess never reserves much more
+        self.inputs: dict[str, Array] = {
+            s.name: np.empty((cap, *s.shape), dtype=np.bool_ if s.kind == "bool" else np.float64)
+            for s in domain.inputs}
+        self.ints = {k: np.empty(cap, dtype=np.int64) for k in ("prev", "next", "episode")}
+        self.floats = {k: np.empty(cap, dtype=np.float64) for k in ("t", "weight")}
+        self.source: list[str] = []
+        self.extra: list[dict[str, object]] | None = None
+
+    def _grow(self, need: int) -> None:
+        cap = len(self.ints["prev"])
+        if need <= cap:
+            return
+        cap = max(need, 2 * cap)
+        for table in (self.inputs, self.ints, self.floats):
+            for k, a in table.items():
+                b = np.empty((cap, *a.shape[1:]), dtype=a.dtype)
+                b[: self.n] = a[: self.n]
+                table[k] = b  # type: ignore[assignment]
+
+    def append(self, part: Columns) -> None:
+        k = len(part)
+        self._grow(self.n + k)
+        lo, hi = self.n, self.n + k
+        for name, a in part.inputs.items():
+            self.inputs[name][lo:hi] = a
+        for key, arr in (("prev", part.prev), ("next", part.next), ("episode", part.episode)):
+            self.ints[key][lo:hi] = arr
+        self.floats["t"][lo:hi], self.floats["weight"][lo:hi] = part.t, part.weight
+        self.source.extend(part.source)
+        if part.extra is not None and self.extra is None:
+            self.extra = [{} for _ in range(lo)]
+        if self.extra is not None:
+            self.extra.extend(part.extra if part.extra is not None else [{} for _ in range(k)])
+        self.n = hi
+
+    def columns(self) -> Columns:
+        n = self.n
+        return Columns({k: a[:n] for k, a in self.inputs.items()}, self.ints["prev"][:n], self.ints["next"][:n],
+                       self.ints["episode"][:n], self.floats["t"][:n], self.floats["weight"][:n], self.source,
+                       self.extra)
+
+
+class NewActions(dict[str, int]):
+    """Action indices that grow: each name not seen before gets the next index. For a domain inferred while
+    reading (JSON lines without a header), whose actions are those the records name, in order."""
+
+    def get(self, name: str, default: int | None = None) -> int | None:  # type: ignore[override]
+        return self.setdefault(name, len(self))
 
 
 class Collector:
-    """Accumulates checked records (the slow, general path: one Python dict per record)."""
+    """Accumulates checked records (the slow, general path: one Python dict per record).
 
-    def __init__(self, domain: Domain) -> None:
+    `actions` maps action names to indices (default: the domain's); `episode_map`, when given, renumbers
+    each record's episode (two recordings joined in one file keep their episodes apart).
+    """
+
+    def __init__(self, domain: Domain, actions: Mapping[str, int] | None = None,
+                 episode_map: Callable[[int], int] | None = None,
+                 strings: dict[str, str] | None = None) -> None:
         self.domain = domain
-        self.actions = {a: i for i, a in enumerate(domain.actions)}
+        self.actions = actions if actions is not None else {a: i for i, a in enumerate(domain.actions)}
+        self.episode_map = episode_map
         self._values: dict[str, list[object]] = {s.name: [] for s in domain.inputs}
         self._meta: list[tuple[int, float, int, int, float]] = []
         self._source: list[str] = []
         self._extra: list[dict[str, object]] = []
+        # One object per distinct source text: a million examples labelled "user" hold one string, not a
+        # million copies (60 MB). Shared between the collectors of one file.
+        self._strings = strings if strings is not None else {}
 
     def __len__(self) -> int:
         return len(self._meta)
@@ -262,8 +380,9 @@ class Collector:
         r = parse_record(rec, self.domain, self.actions)
         for name, v in r.state.items():
             self._values[name].append(v)
-        self._meta.append((r.episode, default_t if r.t is None else r.t, r.prev, r.next, r.weight))
-        self._source.append(r.source)
+        episode = r.episode if self.episode_map is None else self.episode_map(r.episode)
+        self._meta.append((episode, default_t if r.t is None else r.t, r.prev, r.next, r.weight))
+        self._source.append(self._strings.setdefault(r.source, r.source))
         self._extra.append(r.extra)
         return r
 
@@ -327,7 +446,7 @@ def to_examples(domain: Domain, cols: Columns) -> Examples:
 
 def finish(domain: Domain, cols: Columns, file: str, unit: str, *, salvage: bool,
            notes: list[Diagnostic] | None, pending: InputFileError | None = None,
-           numbers: Sequence[int] | None = None) -> Examples:
+           numbers: Sequence[int] | npt.NDArray[np.int64] | None = None) -> Examples:
     """Apply the whole-column checks; stop at the first bad row (error, or kept with `salvage`).
 
     `pending` is a record-level error found after the last good row; `numbers[i]` is row i's message
@@ -337,7 +456,7 @@ def finish(domain: Domain, cols: Columns, file: str, unit: str, *, salvage: bool
     err = pending
     if bad is not None:
         i, what, hint = bad
-        num = numbers[i] if numbers is not None else i + 1
+        num = int(numbers[i]) if numbers is not None else i + 1
         err = input_error(file, what, unit=unit, number=num, episode=int(cols.episode[i]),
                           t=float(cols.t[i]), hint=hint)
         cols = cols.head(i)

@@ -97,7 +97,7 @@ def test_a_false_start_terminates_fast_and_is_replaced() -> None:
 
 def test_the_both_case_keeps_the_original_predicate() -> None:
     p = "norm(door_pos) < door_stop && norm(door_pos) > 1.0 m"
-    broken = _door().replace("!door_open && norm(door_pos) < door_stop", p)
+    broken = _door().replace("!door_open && norm(door_pos) < door_stop", p, 1)  # the line, not a property
     res = _run(broken, min_score=0.99)
     *tuned, extended = res.changes  # SRTR may retune door_stop first; the extension is on top of it
     assert all(c.kind == "params" for c in tuned) and extended.detail == "both: (P && ??) || ??"

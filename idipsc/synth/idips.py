@@ -179,6 +179,13 @@ class _Run:
             diags = [d for d in compile_file(path, text=text).diagnostics if d.is_error]
             raise ProgramError(diags or [error("syntax", f"{path}: no program", None)])
         self.state = state
+        # The properties the file starts with proved: no change may break one (a violated one may be what
+        # the demonstrations repair, so only proved ones bind). z3 is loaded only for files with properties.
+        self.proved: list[ir.Property] = []
+        if state.policy.properties:
+            from idipsc.verify.prove import check_policy
+
+            self.proved = [o.prop for o in check_policy(state.policy) if o.status == "proved"]
 
     # ------------------------------------------------------------------ helpers
     def _state(self, text: str) -> _State | None:
@@ -308,6 +315,14 @@ class _Run:
             return False
         if not self._better(compiled, cands[-1].key if cands[-1].kind in ("params", "extend") else None):
             return False  # the compiled literals decide differently from the IR (should not happen)
+        if self.proved:
+            from idipsc.verify.prove import holds_all
+
+            kept_not = holds_all(compiled.policy, self.proved, compiled.policy.assumptions)
+            if kept_not:
+                note = f"a change ({cands[-1].detail}) was refused: it breaks property {', '.join(kept_not)}"
+                self.notes.append(note)
+                return False
         prev = self.state
         for c in cands:
             before, after = self.score_of(prev, c.key), self.score_of(c.state, c.key)

@@ -7,10 +7,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "repair"))
 
-from repair_helpers import label, random_states  # noqa: E402
+from repair_helpers import label, random_states
 
-from idipsc.pipeline import compile_file  # noqa: E402
-from idipsc.synth.idips import Options, repair  # noqa: E402
+from idipsc.pipeline import compile_file
+from idipsc.synth.idips import Options, repair
 
 # From GoAlone, never Halt while the door is open: proved of this policy, which never halts from there.
 POLICY = """use socnav;

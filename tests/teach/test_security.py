@@ -52,7 +52,12 @@ def test_a_foreign_host_is_refused(client: TestClient, host: str) -> None:
 @pytest.mark.parametrize("host", ["localhost:8765", "127.0.0.1:8765", "[::1]:8765"])
 def test_the_local_names_are_accepted_on_their_own_port(teacher: Teacher, host: str) -> None:
     client = TestClient(create_app(teacher, ACCESS), base_url=f"http://{host}")
-    r = client.get(f"/api/state?token={TOKEN}")
+    try:
+        r = client.get(f"/api/state?token={TOKEN}")
+    except ValueError as exc:  # the oldest supported starlette's TestClient splits an IPv6 host at ':'
+        if host.startswith("["):
+            pytest.skip(f"this starlette's TestClient cannot send an IPv6 Host: {exc}")
+        raise
     assert r.status_code == 200
     # the cookie is named after the port: two servers on one machine keep theirs apart
     assert r.headers["set-cookie"].startswith(f"{cookie_name(8765)}={TOKEN};")

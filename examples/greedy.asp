@@ -1,18 +1,21 @@
-// greedy.asp: a hurried hallway robot (a hand-written starting point for synthesis and repair).
-// It overtakes a slower human when the side lane is free and halts only when a collision is imminent.
+// greedy.asp: a hurried hallway robot (a hand-written starting point for synthesis and
+// repair).
+// It overtakes a slower human when the side lane is free, and halts only when a collision is
+// imminent.
 use socnav;
 
-param slower: m/s = 0.2 m/s;        // a human at least this much slower than the robot is worth passing
-param lane_gap: m = 1.5 m;          // the side lane is free if the next human is this far from the first
+param slower: m/s = 0.2 m/s;        // a human this much slower than the robot is worth passing
+param lane_gap: m = 1.5 m;          // the side lane is free: the next human is this far beyond
 param near: m = 3.0 m;              // humans closer than this affect the choice of action
 param ttc: s = 1.0 s;               // time to collision below which the robot must halt
 param done: m = 5.0 m;              // a pass is over once the nearest human ahead is this far away
 
-// How fast a human closes in on the robot: minus the relative velocity along the line between them.
+// How fast a human closes in on the robot: minus the relative velocity along the line between
+// them.
 fn closing_speed(p: vec[m], v: vec[m/s]) -> num[m/s] = -dot(v - robot_vel, p) / norm(p);
 
-// A collision is imminent when the time to reach the human (distance / closing speed) is below `ttc`;
-// written as a product so that a human moving away (closing speed <= 0) never counts.
+// A collision is imminent when the time to reach the human (distance / closing speed) is below
+// `ttc`; written as a product so that a human moving away (closing speed <= 0) never counts.
 fn imminent(p: vec[m], v: vec[m/s]) -> bool = norm(p) < closing_speed(p, v) * ttc;
 
 from GoAlone {

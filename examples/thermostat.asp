@@ -1,6 +1,6 @@
-// thermostat.asp: a room thermostat. Its domain is declared inline (no `use`), to show that the language
-// is not tied to the hallway. Temperatures are plain numbers in degrees Celsius: the language has no
-// temperature dimension, but times and rates are checked.
+// thermostat.asp: a room thermostat. Its domain is declared inline (no `use`), to show that the
+// language is not tied to the hallway. Temperatures are plain numbers in degrees Celsius: the
+// language has no temperature dimension, but times and rates are checked.
 domain thermostat;
 
 action Idle, Heat, Cool;            // Idle, the first, is the initial action

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -142,11 +141,6 @@ def _satisfaction(policy: ir.Policy, late: LateStays, params: dict[str, float]) 
 def _declared_in(policy: ir.Policy, name: str, path: str) -> bool:
     decl = policy.param(name)
     return decl is not None and decl.span.file == path
-
-
-def _snake(name: str) -> str:
-    """`GoAlone` → `go_alone`, `GO_ALONE` → `go_alone`: the prefix of the params a repair adds."""
-    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", name).lower()
 
 
 class _Run:
@@ -421,7 +415,7 @@ class _Run:
                 self.train,
                 self.feature_set(),
                 max_atoms=self.opts.max_atoms,
-                prefix=f"{_snake(rule.source)}_{_snake(rule.target)}",
+                prefix=f"{guard.snake(rule.source)}_{guard.snake(rule.target)}",
                 taken=self.taken_names(base),
                 deadline=self.deadline,
                 jobs=self.opts.jobs,
@@ -513,7 +507,7 @@ class _Run:
                 neg,
                 self.train.weight,
                 max_atoms=self.opts.max_atoms,
-                param_prefix=f"{_snake(m.source)}_{_snake(m.target)}",
+                param_prefix=f"{guard.snake(m.source)}_{guard.snake(m.target)}",
                 taken_names=self.taken_names(st),
                 deadline=self.deadline,
                 jobs=self.opts.jobs,

@@ -37,7 +37,6 @@ def demos(tmp_path_factory) -> Path:
     return path
 
 
-@pytest.mark.skipif(not TOY.is_file(), reason="pips data not present")
 def test_toy_from_scratch(tmp_path: Path) -> None:
     out = tmp_path / "toy.asp"
     code, err = _run("synth", str(TOY), "-o", str(out))
@@ -52,7 +51,6 @@ def test_toy_from_scratch(tmp_path: Path) -> None:
     assert compile_file(out).ok
 
 
-@pytest.mark.skipif(not TOY.is_file(), reason="pips data not present")
 def test_the_examples_objective_and_the_switch_window(tmp_path: Path) -> None:
     out = tmp_path / "toy.asp"
     code, err = _run("synth", str(TOY), "-o", str(out), "--objective", "examples", "--switch-window", "0")

@@ -40,6 +40,10 @@ MIN_ATOM_PRICE = 1.0
 # an atom: SRTR may retune freely near a value, but a far move (a 2 m keep-distance to 101 m, past every
 # real human, to fit the examples of empty slots) must gain like a new condition.
 MOVE_PRICE = 1.0
+# A threshold must lie this share of its feature's span (over the examples searched) inside the values
+# the feature takes: a cut in the outer edge separates a degenerate corner of the data (an angle saturated at
+# π, a sensor's clipped reading), which no new situation will meet in the same way.
+EDGE_SHARE = 0.01
 # Folds of whole episodes for the held-out check (a demonstration series has 8–10 episodes: 3 folds keep
 # two thirds of them for fitting while each fold still holds several episodes).
 FOLDS = 3

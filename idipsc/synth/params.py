@@ -12,6 +12,7 @@ import numpy.typing as npt
 import z3
 
 from idipsc.synth.maxsmt import RLIMIT_PER_SECOND
+from idipsc.synth.objective import EDGE_SHARE
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -92,7 +93,7 @@ class Presorted:
     order: IntArray  # (F, m): order[f, k] is the example at sorted position k of feature f, NaN last
     sv: FloatArray  # (F, m) sorted values
     valid: IntArray  # (F,) non-NaN count per feature
-    cut_ok: BoolArray  # (F, m-1) the cut after sorted position k separates distinct values
+    cut_ok: BoolArray  # (F, m-1) the cut after sorted position k separates distinct values, inside the edges
 
     @staticmethod
     def of(values: FloatArray) -> Presorted:
@@ -101,10 +102,25 @@ class Presorted:
 
     @staticmethod
     def _make(order: IntArray, sv: FloatArray) -> Presorted:
+        valid = (~np.isnan(sv)).sum(axis=1).astype(np.int64)
         with np.errstate(invalid="ignore"):
             cut_ok = sv[:, :-1] < sv[:, 1:]  # false next to NaN
-        valid = (~np.isnan(sv)).sum(axis=1).astype(np.int64)
+            if sv.shape[1] > 1:
+                lo = sv[:, :1]
+                hi = np.take_along_axis(sv, np.maximum(valid - 1, 0)[:, None], axis=1)
+                band = EDGE_SHARE * (hi - lo)
+                mid = sv[:, :-1] / 2.0 + sv[:, 1:] / 2.0
+                cut_ok &= (mid - lo >= band) & (hi - mid >= band)  # objective.EDGE_SHARE
         return Presorted(order, sv, valid, cut_ok)
+
+    def inside_edges(self, row: int, theta: float) -> bool:
+        """θ lies inside the edge band of feature `row` (objective.EDGE_SHARE), as every scanned cut does."""
+        n = int(self.valid[row])
+        if n == 0:
+            return False
+        lo, hi = float(self.sv[row, 0]), float(self.sv[row, n - 1])
+        band = EDGE_SHARE * (hi - lo)
+        return theta - lo >= band and hi - theta >= band
 
     @property
     def features(self) -> int:

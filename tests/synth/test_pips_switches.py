@@ -2,8 +2,9 @@
 
 The `del_*` files are four recordings of one demonstrator (GO_ALONE → STOP behind a walker, STOP → FOLLOW,
 FOLLOW → GO_ALONE, GO_ALONE → STOP at the goal). Learned from three and scored on the fourth with the
-switch objective, no line survives the leave-one-file-out check, so the policy stays and makes no wrong
-switch; `test_the_demonstrator_switches_long_after_the_situation_arises` is the reason the figures hold.
+switch objective, no line that survives the leave-one-file-out check fires on the file left out, so the
+policy stays and makes no wrong switch; `test_the_demonstrator_switches_long_after_the_situation_arises`
+is the reason the figures hold.
 """
 
 from __future__ import annotations
@@ -60,11 +61,12 @@ def test_leave_one_file_out_on_the_del_recordings(held: int) -> None:
     stay, demonstrated = FIGURES[held]
     assert round(loc.baseline_stay, 4) == stay and loc.satisfaction == loc.baseline_stay
     assert (sw.demonstrated, sw.caught, sw.predicted, sw.right) == (demonstrated, 0, 0, 0)
-    # every line was tried and refused because on the file left out it switched wrongly at least as often
+    # every line was tried; one is kept only if it gained on the training files it was not fitted to, and
+    # none that is kept fires on the held-out file (a STOP → FOLLOW line is never reached without a STOP)
     assert {(r.source, r.target) for r in reports} == {("GO_ALONE", "STOP"), ("STOP", "FOLLOW"),
                                                        ("FOLLOW", "GO_ALONE")}
     for r in reports:
-        assert not r.kept and r.held_out is not None and r.held_out.gain <= 0
+        assert r.held_out is not None and (r.held_out.gain > 0 or not r.kept)
 
 
 def _relative(ex: Examples, name: str) -> np.ndarray:

@@ -5,7 +5,7 @@ Run: /work/venv/bin/python bench/bench_door_series.py [--base DIR] [--series 5 1
      [--features FILE] [--round-min-score S]
 
 Series s repairs Nice-I with the door oracle's ten episodes of series s and Greedy-I with greedy-door's of
-series s + 1, each through the experiment's two correction rounds (series + 100, + 200), exactly as the
+series s + 1, each through the experiment's two correction rounds (learn.ROUND_SERIES_STRIDE), exactly as the
 experiment does at seed 0 (which uses series 5 and 6). Every repaired policy then runs the experiment's 200
 door trials. The unrepaired policies run them too, as the baseline of the same process. DIR holds Nice-I.asp
 and Greedy-I.asp (a report's policies/); without it they are synthesized as the experiment synthesizes them.

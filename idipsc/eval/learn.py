@@ -17,6 +17,11 @@ if TYPE_CHECKING:
 
 Progress = Callable[[int, int], None]
 
+# Correction round r of series s records series s + r·stride: far beyond any series a user or a benchmark
+# names (experiments use seed·1000 + offset, benchmarks 100–219), so no round ever replays the episodes of
+# another series, and the held-out range never meets a training range's corrections.
+ROUND_SERIES_STRIDE = 1_000_000_000
+
 
 @dataclass(frozen=True, slots=True)
 class DemoSpec:
@@ -116,8 +121,8 @@ def iterate(
 ) -> tuple[str, Examples]:
     """IDIPS repair of `text` with `demos`, then the paper's iterate step `rounds` times: deploy the policy
     in `spec`'s episodes with its oracle correcting it as it drives, then repair again with every example
-    so far. Round r records the episodes of series `spec.seed + 100·r`. Returns the last policy and every
-    example.
+    so far. Round r records the episodes of series `spec.seed + ROUND_SERIES_STRIDE·r`. Returns the last
+    policy and every example.
 
     First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
     mistakes (say, following someone into a closed door); corrections do. Every repair may build new
@@ -127,7 +132,8 @@ def iterate(
     text = repair_text(text, demos, features=features, timeout=timeout, jobs=jobs, path=path)
     gathered, every = [demos], demos
     for r in range(1, rounds + 1):
-        round_spec = DemoSpec(spec.oracle, spec.episodes, spec.seed + 100 * r, spec.kind, spec.time_limit)
+        round_spec = DemoSpec(spec.oracle, spec.episodes, spec.seed + ROUND_SERIES_STRIDE * r, spec.kind,
+                              spec.time_limit)
         note(f"round {r}: {spec.oracle} corrects the policy in {spec.episodes} episodes …")
         gathered.append(record(round_spec, progress=progress(f"corrections {r}"), correct=text, path=path))
         every = concat(gathered)

@@ -126,6 +126,15 @@ class Presorted:
     def features(self) -> int:
         return int(self.sv.shape[0])
 
+    def subset(self, used: BoolArray) -> Presorted:
+        """The same features sorted over the `used` examples only, renumbered 0 … n-1 in their order: what
+        `of(values[:, used])` gives (a stable sort keeps ties in example order either way), with no sort."""
+        f = self.features
+        n = int(used.sum())
+        position = np.cumsum(used, dtype=np.int64) - 1
+        sel = used[self.order]
+        return Presorted._make(position[self.order[sel].reshape(f, n)], self.sv[sel].reshape(f, n))
+
     def restrict(self, keep: BoolArray) -> Presorted:
         """The same features sorted over the kept examples only (no new sort); weights stay full length."""
         n_keep = int(keep.sum())

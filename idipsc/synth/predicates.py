@@ -310,21 +310,36 @@ class _Search:
 
 
 # The last few (features, used examples) sorted: every target of one source action is searched on the same
-# examples, and sorting thousands of feature rows is the largest fixed cost of a search. The FeatureSet is
-# kept in the entry so that its id cannot be reused while the entry lives.
+# examples, and sorting thousands of feature rows is the largest fixed cost of a search. Other subsets (the
+# folds of a held-out check, other sources) are cut from the features sorted once over every example, when
+# that fits in FULL_SORT_LIMIT values. The FeatureSet is kept in each entry so that its id cannot be reused
+# while the entry lives.
 _SORT_CACHE: list[tuple[FeatureSet, bytes, FloatArray, P.Presorted]] = []
+_FULL_SORT: list[tuple[FeatureSet, P.Presorted]] = []
+FULL_SORT_LIMIT = 10_000_000  # values (features × examples): 160 MB of order and sorted values at most
+
+
+def _full_sort(features: FeatureSet) -> P.Presorted | None:
+    if features.values.size > FULL_SORT_LIMIT:
+        return None
+    for fs, srt in _FULL_SORT:
+        if fs is features:
+            return srt
+    srt = P.Presorted.of(features.values)
+    _FULL_SORT[:] = [(features, srt)]
+    return srt
 
 
 def _presorted(features: FeatureSet, used: BoolArray, cache: bool) -> tuple[FloatArray, P.Presorted]:
+    v = np.ascontiguousarray(features.values[:, np.flatnonzero(used)])
     if not cache:
-        v = np.ascontiguousarray(features.values[:, np.flatnonzero(used)])
         return v, P.Presorted.of(v)
     key = np.packbits(used).tobytes()
-    for fs, k, v, srt in _SORT_CACHE:
+    for fs, k, cached_v, srt in _SORT_CACHE:
         if fs is features and k == key:
-            return v, srt
-    v = np.ascontiguousarray(features.values[:, np.flatnonzero(used)])
-    srt = P.Presorted.of(v)
+            return cached_v, srt
+    full = _full_sort(features)
+    srt = P.Presorted.of(v) if full is None else full.subset(used)
     _SORT_CACHE.insert(0, (features, key, v, srt))
     del _SORT_CACHE[2:]
     return v, srt

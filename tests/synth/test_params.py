@@ -6,6 +6,8 @@ import itertools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from idipsc.synth import params as P
 
@@ -130,3 +132,27 @@ def test_recenter_keeps_every_decision() -> None:
     f = P.LinAtom(lhs, ">", (("t", 1.0),))
     out = P.recenter(f, np.ones(4, bool), np.zeros(4, bool), np.ones(4), {"t": 1.0000001})
     assert out["t"] == 1.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 40), st.floats(0.0, 0.5))
+def test_a_subset_of_the_full_sort_is_the_sort_of_the_subset(seed: int, m: int, nan_share: float) -> None:
+    rng = np.random.default_rng(seed)
+    values = rng.integers(0, 5, size=(4, m)).astype(np.float64)  # many ties
+    values[rng.random((4, m)) < nan_share] = np.nan
+    used = rng.random(m) < 0.6
+    if used.sum() < 2:
+        used[:2] = True
+    cut = P.Presorted.of(values).subset(used)
+    direct = P.Presorted.of(values[:, used])
+    for a, b in zip((cut.order, cut.sv, cut.valid, cut.cut_ok), (direct.order, direct.sv, direct.valid,
+                                                                  direct.cut_ok), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_no_cut_in_the_outer_edge_of_a_feature() -> None:
+    """objective.EDGE_SHARE: values crowd at π; the cut that splits them off is refused, a middle one kept."""
+    values = np.array([[0.0, 1.0, 2.0, 3.0, np.pi - 1e-6, np.pi]])
+    srt = P.Presorted.of(values)
+    assert srt.cut_ok[0].tolist() == [True, True, True, True, False]
+    assert not srt.inside_edges(0, np.pi - 1e-7) and srt.inside_edges(0, 1.5)

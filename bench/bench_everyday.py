@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_door_series import failure_kinds
+
 from idipsc.analysis.size import size_of
 from idipsc.eval import learn
 from idipsc.eval.trials import Entry, Plan, evaluate
@@ -44,7 +46,8 @@ def interval(xs: list[float]) -> str:
     if len(xs) < 2:
         return f"mean {m:.1f}, worst {min(xs):.1f} (one series: no interval)"
     half = t95(len(xs) - 1) * statistics.stdev(xs) / math.sqrt(len(xs))
-    return f"mean {m:.1f} [95% CI {m - half:.1f}, {m + half:.1f}], worst {min(xs):.1f}, best {max(xs):.1f}"
+    lo, hi = max(0.0, m - half), min(100.0, m + half)  # a success rate's interval stays within 0–100%
+    return f"mean {m:.1f} [95% CI {lo:.1f}, {hi:.1f}], worst {min(xs):.1f}, best {max(xs):.1f}"
 
 
 def main() -> None:
@@ -70,18 +73,20 @@ def main() -> None:
         path.write_text(text, encoding="utf-8")
         (work / "base.asp").write_text(base, encoding="utf-8")
         entries = [Entry("base", str(work / "base.asp")), Entry("repaired", str(path))]
-        rates = {}
+        rates, failures = {}, {}
         for kind in ("door", "hallway"):
             ev = evaluate(entries, Plan(kind=kind, seed=s + 1000, trials=args.trials), jobs=args.jobs)
             for e in entries:
                 rates[(kind, e.name)] = 100 * ev.summary(e.name)["success"].mean
+            failures[kind] = failure_kinds(ev.results["repaired"])
         added = size_of(text).minus(base_size)
         rows.append((s, rates[("door", "base")], rates[("door", "repaired")], rates[("hallway", "base")],
                      rates[("hallway", "repaired")], added.comparisons, added.params, added.widest, seconds))
         print(f"series {s}: door {rates[('door', 'base')]:5.1f}% -> {rates[('door', 'repaired')]:5.1f}%  "
               f"hallway {rates[('hallway', 'base')]:5.1f}% -> {rates[('hallway', 'repaired')]:5.1f}%  "
               f"added {added.comparisons} comparisons, {added.params} params, widest line {added.widest}  "
-              f"repair {seconds:.0f} s  ({path})", flush=True)
+              f"repair {seconds:.0f} s  (repaired fails: door {failures['door']}; hallway {failures['hallway']}; "
+              f"{path})", flush=True)
     print(f"{len(rows)} series {args.series[0]}-{args.series[1]}, {args.trials} trials each, base {args.base}")
     print("door success, repaired:   " + interval([r[2] for r in rows]))
     print("door success, base:       " + interval([r[1] for r in rows]))

@@ -20,6 +20,7 @@ from idipsc.fileio import check_output
 from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import (
+    FeatureSet,
     FeatureSpec,
     FeatureSpecError,
     build_features,
@@ -28,6 +29,7 @@ from idipsc.synth.enumerate import (
     slot_guards,
 )
 from idipsc.synth.objective import SWITCH_WINDOW, LineEvents
+from idipsc.synth.sketch_properties import MAX_ROUNDS, KeptFill, fill_keeping_properties
 
 
 def _domain_named(name: str) -> Domain:
@@ -99,6 +101,19 @@ def _report(out: ldips.SynthOutput, loc: Localization | None, seconds: float, n_
     if out.timed_out:
         lines.append("  out of time: this is the best found so far")
     return lines
+
+
+def _property_lines(kept: KeptFill | None) -> tuple[list[str], bool]:
+    """What keeping the sketch's properties took, and whether the fill is refused (one is still violated)."""
+    if kept is None:
+        return [], False
+    lines = [f"  {note}" for note in kept.notes]
+    if kept.unknown:
+        lines.append(f"  not proved within the solver's budget: {', '.join(kept.unknown)} (idipsc verify)")
+    if kept.violated:
+        lines.append(f"  refused: the fill violates {', '.join(kept.violated)}, and no fill found in "
+                     f"{MAX_ROUNDS} rounds of counterexamples keeps it (idipsc verify shows one)")
+    return lines, bool(kept.violated)
 
 
 @main.command("synth")
@@ -179,11 +194,20 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
                          objective="switches" if sequential else "examples", switch_window=switch_window)
     validation = ldips.validation_folds(examples, groups)[1] if sequential and comp is None else None
     out_path = output or (sketch or "synthesized.asp")
+    kept: KeptFill | None = None
     if comp is not None:
+
+        def features_of(ex: Examples) -> FeatureSet:  # the demonstrations and any counterexamples learned
+            if ex is examples:
+                return features
+            return build_features(ex, depth=feature_depth, restrict=spec, frame=frame,
+                                  guards=slot_guards(ex, frame) if sequential else ())
+
         try:
-            out = ldips.fill_sketch(comp, sketch_text, examples, features, opts)
+            kept = fill_keeping_properties(comp, sketch_text, examples, features_of, opts)
         except ldips.SketchError as exc:
             raise ProgramError(error("has-holes", f"cannot fill this sketch: {exc}", None)) from exc
+        out = kept.output
     else:
         rules, reports, timed_out = ldips.synthesize_policy(examples, features, opts, groups)
         names = ", ".join(Path(d).name for d in demos)
@@ -203,7 +227,10 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
     loc = localize(checked.policy, examples, tolerance=switch_window) if same_actions else None
     for line in _report(out, loc, time.monotonic() - start, len(features), features.enumerated, validation):
         click.echo(line, err=True)
-    below = loc is not None and loc.satisfaction < min_score
+    refused = _property_lines(kept)
+    for line in refused[0]:
+        click.echo(line, err=True)
+    below = (loc is not None and loc.satisfaction < min_score) or refused[1]
     if (out.timed_out or below) and not write_partial:
         click.echo("  no output written (give --write-partial to write it anyway)", err=True)
     elif output:

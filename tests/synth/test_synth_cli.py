@@ -123,3 +123,36 @@ def test_usage_errors(demos: Path, tmp_path: Path) -> None:
     assert code == 2 and "warp" in err
     code, err = _run("synth", str(demos), "--domain", "nowhere")
     assert code == 2
+
+
+SKETCH_WITH_PROPERTY = """use socnav;
+param stop: m = ??;
+property halts_at_a_closed_door: from GoAlone always to Halt when !door_open && norm(door_pos) < 2 m;
+from GoAlone { to Halt when !door_open && norm(door_pos) < stop; }
+from Halt { to GoAlone when door_open; }
+"""
+
+
+def test_a_filled_sketch_keeps_the_sketchs_properties(demos: Path, tmp_path: Path) -> None:
+    """The demonstrations halt within 1.5 m; the property asks for 2 m: the fill learns from its
+    counterexamples until it keeps the property, and says so."""
+    sketch = tmp_path / "s.asp"
+    sketch.write_text(SKETCH_WITH_PROPERTY)
+    out = tmp_path / "filled.asp"
+    code, err = _run("synth", str(sketch), str(demos), "-o", str(out))
+    assert code == 0, err
+    assert "the fill violates halts_at_a_closed_door: learned from" in err and "refused" not in err
+    verified = CliRunner().invoke(main, ["verify", str(out)])
+    assert verified.exit_code == 0 and "proved" in verified.stdout, verified.output
+    stop = compile_file(out).policy.param("stop").default
+    assert 2.0 <= stop < 2.5
+
+
+def test_a_sketch_that_cannot_keep_its_property_is_refused(demos: Path, tmp_path: Path) -> None:
+    sketch = tmp_path / "s.asp"
+    sketch.write_text(SKETCH_WITH_PROPERTY.replace("!door_open && norm(door_pos) < 2 m",
+                                                   "door_open && norm(door_pos) < 1 m"))
+    out = tmp_path / "filled.asp"
+    code, err = _run("synth", str(sketch), str(demos), "-o", str(out))
+    assert code == 4, err
+    assert "refused: the fill violates halts_at_a_closed_door" in err and not out.exists()

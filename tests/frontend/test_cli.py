@@ -20,6 +20,7 @@ from idipsc.diagnostics import CODES
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.asp"))
+DOOR = ROOT / "examples" / "door.asp"
 DATA = ROOT / "tests" / "data"
 
 
@@ -55,7 +56,7 @@ def test_check_reports_errors_with_caret() -> None:
 
 
 def test_check_several_files_one_bad() -> None:
-    result = run("check", str(EXAMPLES[0]), str(DATA / "syntax_missing_semi.asp"), str(DATA / "unreachable.asp"))
+    result = run("check", str(DOOR), str(DATA / "syntax_missing_semi.asp"), str(DATA / "unreachable.asp"))
     assert result.exit_code == 1
     assert f"{DATA / 'syntax_missing_semi.asp'}:4:22: error[syntax]: missing ';'" in result.stderr
     assert "warning[unreachable]" in result.stderr
@@ -75,7 +76,7 @@ def test_duplicate_shows_both_places() -> None:
 
 
 def test_json_format() -> None:
-    result = run("check", "--format", "json", str(DATA / "names.asp"), str(EXAMPLES[0]))
+    result = run("check", "--format", "json", str(DATA / "names.asp"), str(DOOR))
     assert result.exit_code == 1
     diags = [json.loads(line) for line in result.stderr.splitlines()]
     assert {d["code"] for d in diags} == {"unknown-name", "unknown-action", "not-a-value"}
@@ -88,7 +89,7 @@ def test_json_format() -> None:
     bad, good = doc["files"]
     assert (bad["ok"], bad["errors"], bad["holes"], bad["demos"]) == (False, 8, None, None)
     assert bad["diagnostics"] == [d for d in diags if d["file"] == str(DATA / "names.asp")]
-    assert good == {"file": str(EXAMPLES[0]), "ok": True, "errors": 0, "warnings": 0, "domain": "socnav",
+    assert good == {"file": str(DOOR), "ok": True, "errors": 0, "warnings": 0, "domain": "socnav",
                     "actions": 4, "inputs": 8, "params": 4, "rules": 6, "holes": {"predicate": 0, "parameter": 0},
                     "diagnostics": [], "demos": None}
 
@@ -125,7 +126,7 @@ def test_usage_errors() -> None:
     assert run("check", str(DATA / "nope.asp")).exit_code == 2
     result = run("check", str(ROOT / "README.md"))
     assert result.exit_code == 2 and "not a policy" in result.output
-    assert run("check", "--dump-after", "emit", str(EXAMPLES[0])).exit_code == 2
+    assert run("check", "--dump-after", "emit", str(DOOR)).exit_code == 2
 
 
 def test_not_utf8(tmp_path: Path) -> None:
@@ -171,7 +172,7 @@ def test_fmt_check(tmp_path: Path) -> None:
     assert result.stdout.strip() == f"{messy}: not formatted"
     assert messy.read_text() == MESSY  # --check changes nothing
     assert run("fmt", "--check", str(tidy)).exit_code == 0
-    assert run("fmt", "--check", *map(str, EXAMPLES[1:])).exit_code == 0  # nice, greedy, thermostat
+    assert run("fmt", "--check", *map(str, EXAMPLES)).exit_code == 0  # every example is formatted
 
 
 def test_fmt_refuses_a_file_that_does_not_parse(tmp_path: Path) -> None:

@@ -53,7 +53,7 @@ def _numbers(value: object) -> list[float]:
 
 
 def test_the_examples_properties_are_proved() -> None:
-    for name in ("door.asp", "thermostat.asp"):
+    for name in ("door.asp", "thermostat.asp", "cart.asp"):
         comp = compile_file(ROOT / "examples" / name)
         assert comp.policy is not None and comp.policy.properties
         assert set(statuses(comp.policy).values()) == {"proved"}, name

@@ -317,6 +317,14 @@ class _Run:
                 note = f"a change ({cands[-1].detail}) was refused: it breaks property {', '.join(kept_not)}"
                 self.notes.append(note)
                 return False
+        from idipsc.verify.conditions import constant_lines
+
+        constant = constant_lines(compiled.policy, self.state.policy)
+        if constant:  # a line that is never taken, or always is, whatever the state: nothing minimal about it
+            rule, truth = constant[0]
+            self.notes.append(f"a change ({cands[-1].detail}) was refused: its line {rule.source} -> {rule.target} "
+                              f"{'always holds' if truth else 'can never hold'} (z3, under the assumptions)")
+            return False
         prev = self.state
         for c in cands:
             before, after = self.score_of(prev, c.key), self.score_of(c.state, c.key)

@@ -17,6 +17,7 @@ from idipsc.demos.examples import Examples, IntArray, concat
 from idipsc.diagnostics import Diagnostic, ProgramError, error
 from idipsc.domain import Domain
 from idipsc.fileio import check_output
+from idipsc.ir import Policy
 from idipsc.pipeline import compile_file
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import (
@@ -114,6 +115,16 @@ def _property_lines(kept: KeptFill | None) -> tuple[list[str], bool]:
         lines.append(f"  refused: the fill violates {', '.join(kept.violated)}, and no fill found in "
                      f"{MAX_ROUNDS} rounds of counterexamples keeps it (idipsc verify shows one)")
     return lines, bool(kept.violated)
+
+
+def _constant_lines(policy: Policy) -> list[str]:
+    """A refusal per line whose condition can never hold, or always holds, under the assumptions, with its
+    thresholds as filled (lines are cut between demonstrations: only assumptions they break make one)."""
+    from idipsc.verify.conditions import constant_lines  # z3's model of the program only here
+
+    return [f"  refused: line {rule.line} ({rule.source} -> {rule.target}) "
+            f"{'always holds' if truth else 'can never hold'} under the assumptions"
+            for rule, truth in constant_lines(policy)]
 
 
 @main.command("synth")
@@ -228,9 +239,10 @@ def synth_command(inputs: tuple[str, ...], domain_name: str | None, output: str 
     for line in _report(out, loc, time.monotonic() - start, len(features), features.enumerated, validation):
         click.echo(line, err=True)
     refused = _property_lines(kept)
-    for line in refused[0]:
+    constant = _constant_lines(checked.policy)
+    for line in [*refused[0], *constant]:
         click.echo(line, err=True)
-    below = (loc is not None and loc.satisfaction < min_score) or refused[1]
+    below = (loc is not None and loc.satisfaction < min_score) or refused[1] or bool(constant)
     if (out.timed_out or below) and not write_partial:
         click.echo("  no output written (give --write-partial to write it anyway)", err=True)
     elif output:

@@ -9,32 +9,32 @@ interpreter's does; z3 reaching its budget decides nothing.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from dataclasses import replace
 
 from idipsc import ir
-from idipsc.recursion import deep_recursion
-from idipsc.verify.encode import Encoder, Unsupported
-from idipsc.verify.floats import Floats, conj, neg
-from idipsc.verify.query import claims
-from idipsc.verify.solver import solve
+from idipsc.verify.prove import check_property
 
-BUDGET_S = 1.0  # z3 work per question (its rlimit, see synth/maxsmt.py): a line's condition is small
+BUDGET_S = 1.0  # z3 work per solver call (its rlimit, see synth/maxsmt.py): a line's condition is small
 
 
-def constant_truth(policy: ir.Policy, expr: ir.Expr, params: Mapping[str, float] | None = None, *,
-                   budget_s: float = BUDGET_S) -> bool | None:
+def _never(policy: ir.Policy, expr: ir.Expr, budget_s: float) -> bool:
+    """Whether `expr` is proved to hold in no state the assumptions allow: the property "never to B" of a
+    one-line policy `from A to B when expr`, so that the prover's coarse-to-exact models and its replayed
+    counterexamples decide it (a state that satisfies `expr` is a counterexample)."""
+    a, b = policy.domain.actions[0], policy.domain.actions[1]
+    probe = replace(policy, rules=(ir.Rule(a, b, expr, 0),),
+                    properties=(ir.Property("never", "never", (a,), b, ir.Const(True, ir.BOOL), 0),))
+    return check_property(probe, probe.properties[0], budget_s=budget_s).status == "proved"
+
+
+def constant_truth(policy: ir.Policy, expr: ir.Expr, *, budget_s: float = BUDGET_S) -> bool | None:
     """True: `expr` holds in every state the assumptions allow; False: in none; None: it can go either
     way, or z3 could not tell within the budget, or the encoder does not model some part of it."""
-    enc = Encoder(Floats(sound=True, prefix="cond"), dict(params or policy.default_params()))
-    with deep_recursion():
-        try:
-            facts = claims(enc, policy)
-            holds = enc.boolean(expr)
-        except Unsupported:
-            return None
-    if solve(conj(facts, holds), enc.floats.facts, budget_s=budget_s).verdict == "unsat":
+    if len(policy.domain.actions) < 2:
+        return None  # one action: no line can be written, and no probe built
+    if _never(policy, expr, budget_s):
         return False
-    if solve(conj(facts, neg(holds)), enc.floats.facts, budget_s=budget_s).verdict == "unsat":
+    if _never(policy, ir.Not(expr), budget_s):
         return True
     return None
 

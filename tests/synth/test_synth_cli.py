@@ -156,3 +156,17 @@ def test_a_sketch_that_cannot_keep_its_property_is_refused(demos: Path, tmp_path
     code, err = _run("synth", str(sketch), str(demos), "-o", str(out))
     assert code == 4, err
     assert "refused: the fill violates halts_at_a_closed_door" in err and not out.exists()
+
+
+def test_a_fill_that_can_never_hold_under_the_assumptions_is_refused(demos: Path, tmp_path: Path) -> None:
+    """The demonstrations break the sketch's assumption (doors nearer than 5 m): the line cut between them
+    can never hold in a state the assumption allows, and synth says so instead of writing it."""
+    sketch = tmp_path / "s.asp"
+    sketch.write_text("use socnav;\nparam stop: m = ??;\nassume norm(door_pos) > 5 m;\n"
+                      "from GoAlone { to Halt when !door_open && norm(door_pos) < stop; }\n"
+                      "from Halt { to GoAlone when door_open; }\n")
+    out = tmp_path / "filled.asp"
+    code, err = _run("synth", str(sketch), str(demos), "-o", str(out))
+    assert code == 4, err
+    assert "refused: line 4 (GoAlone -> Halt) can never hold under the assumptions" in err
+    assert not out.exists()

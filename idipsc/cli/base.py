@@ -5,6 +5,9 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib
+import importlib.abc
+import importlib.machinery
+import importlib.util
 import json
 import math
 import os
@@ -13,8 +16,9 @@ import sys
 import tempfile
 import threading
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Any, ParamSpec, TypeVar
 
 import click
@@ -241,6 +245,30 @@ def _z3_ctrl_c(on: bool) -> None:
         z3.set_param("ctrl_c", on)
 
 
+class _Z3CtrlCOff(importlib.abc.MetaPathFinder):
+    """Switches z3's handler off the moment z3 is first imported inside the block: most commands load the
+    solver only when they reach the work that needs it (eval, experiment, demo, teach), after the block has
+    begun, and a z3 loaded then would catch Ctrl-C again."""
+
+    def find_spec(self, fullname: str, path: Sequence[str] | None, target: ModuleType | None = None
+                  ) -> importlib.machinery.ModuleSpec | None:
+        if fullname != "z3":
+            return None
+        sys.meta_path.remove(self)  # the real finders find it; this one only wraps what they find
+        spec = importlib.util.find_spec(fullname)
+        if spec is None or spec.loader is None:
+            return spec
+        exec_module = spec.loader.exec_module
+
+        def exec_then_switch_off(module: ModuleType) -> None:
+            exec_module(module)
+            module.set_param("ctrl_c", False)
+
+        # on this spec's own loader only, which keeps everything else of it (z3 reads its library through it)
+        spec.loader.exec_module = exec_then_switch_off  # type: ignore[method-assign]
+        return spec
+
+
 @contextlib.contextmanager
 def interrupts_reach_solvers() -> Iterator[None]:
     """Within the block, Ctrl-C interrupts z3 calls with a KeyboardInterrupt (see above).
@@ -255,6 +283,9 @@ def interrupts_reach_solvers() -> Iterator[None]:
         return
     had_z3 = "z3" in sys.modules
     _z3_ctrl_c(False)
+    finder = None if had_z3 else _Z3CtrlCOff()
+    if finder is not None:
+        sys.meta_path.insert(0, finder)
     state = _Interrupts()
     write_fd = _start_relay(state) if signal.getsignal(signal.SIGINT) is signal.default_int_handler else None
     try:
@@ -265,8 +296,9 @@ def interrupts_reach_solvers() -> Iterator[None]:
             os.close(write_fd)  # the relay reads EOF and ends
             if signal.getsignal(signal.SIGINT) == state.handler:
                 signal.signal(signal.SIGINT, signal.default_int_handler)
-        if had_z3:
-            _z3_ctrl_c(True)
+        if finder in sys.meta_path:
+            sys.meta_path.remove(finder)
+        _z3_ctrl_c(True)  # z3's own handler back, whether it was loaded before the block or inside it
 
 
 def _start_relay(state: _Interrupts) -> int | None:

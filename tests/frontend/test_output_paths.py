@@ -233,3 +233,19 @@ def test_ctrl_c_during_a_z3_solve_exits_130_and_writes_nothing(tmp_path: Path) -
     assert "interrupted" in err and "Traceback" not in err
     assert waited < INTERRUPT_GRACE + 5
     assert not out.exists() and not _leftovers(tmp_path)
+
+
+def test_a_z3_loaded_late_in_a_command_leaves_ctrl_c_to_python() -> None:
+    """eval, experiment, demo and teach load z3 only when they reach the work that needs it, after the
+    command began: z3's own SIGINT handler must be off then too, or it swallows Ctrl-C again."""
+    script = ("import sys\n"
+              "from idipsc.cli.base import interrupts_reach_solvers\n"
+              "assert 'z3' not in sys.modules\n"
+              "with interrupts_reach_solvers():\n"
+              "    import z3\n"
+              "    inside = z3.get_param('ctrl_c')\n"
+              "    z3.Solver().check()  # the library, loaded through its own loader, works\n"
+              "print(inside, z3.get_param('ctrl_c'))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["false", "true"]

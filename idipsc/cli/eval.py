@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from idipsc.cli.base import guarded, main
+from idipsc.cli.cluster_options import cluster_option, opened
 
 Progress = Callable[[int, int], None]
 
@@ -82,6 +83,7 @@ def format_table(rows: list[list[str]]) -> str:
     show_default=True,
     help="processes (the results are the same for any value)",
 )
+@cluster_option
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None, help="write all results as JSON")
 @click.option(
     "--plot",
@@ -98,6 +100,7 @@ def eval_cmd(
     seed: int,
     humans: int | None,
     jobs: int,
+    cluster: str | None,
     output: str | None,
     plot_dir: str | None,
 ) -> None:
@@ -111,8 +114,8 @@ def eval_cmd(
     entries = [tr.parse_entry(p) for p in policies]
     plan = tr.Plan(kind="door" if scenario == "door" else "hallway", seed=seed, trials=trials, humans=humans)
     try:
-        with progress_bars() as bars:
-            ev = tr.evaluate(entries, plan, jobs=jobs, progress=bars("trials"))
+        with progress_bars() as bars, opened(jobs, cluster) as workers:
+            ev = tr.evaluate(entries, plan, workers=workers, progress=bars("trials"))
     except (PolicyError, ValueError) as exc:
         raise click.UsageError(str(exc)) from exc
     click.echo(f"{scenario}: {trials} trials, seed {seed}; rates with Wilson 90% intervals, means ± the 90% t-interval")
@@ -132,6 +135,7 @@ def eval_cmd(
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="the report directory")
 @click.option("--quick", is_flag=True, help="a reduced version (few demonstrations and trials), for tests")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True)
+@cluster_option
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option(
     "--trials",
@@ -147,19 +151,19 @@ def eval_cmd(
     help="door trials per policy instead of the paper's 200 (quick: 8)",
 )
 @guarded
-def experiment_cmd(
-    name: str, out: str, quick: bool, jobs: int, seed: int, hallway_trials: int | None, door_trials: int | None
-) -> None:
+def experiment_cmd(name: str, out: str, quick: bool, jobs: int, cluster: str | None, seed: int,
+                   hallway_trials: int | None, door_trials: int | None) -> None:
     """Reproduce one of the paper's experiments (or all): DIR/NAME.md with tables, figures, policies, JSON."""
     from idipsc.eval import experiments
     from idipsc.eval.report import Check
 
-    with progress_bars() as bars:
+    with progress_bars() as bars, opened(jobs, cluster) as workers:
         ctx = experiments.Context(
             Path(out),
             quick=quick,
             jobs=jobs,
             seed=seed,
+            workers=workers,
             progress=bars,
             note=_note,
             hallway_trials=hallway_trials,

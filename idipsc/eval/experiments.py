@@ -16,6 +16,7 @@ from idipsc.eval.report import Check, code_block, dump_json, write_markdown
 from idipsc.eval.social import SOCIAL
 from idipsc.eval.trials import Entry, Evaluation, Plan, evaluate, markdown, table
 from idipsc.fileio import write_atomic
+from idipsc.parallel import Workers
 from idipsc.sim.scenarios import Kind
 
 ProgressFactory = Callable[[str], Callable[[int, int], None] | None]
@@ -79,8 +80,9 @@ class Context:
 
     out: Path
     quick: bool = False
-    jobs: int = 1
+    jobs: int = 1  # local processes for learning, and for trials when there are no `workers`
     seed: int = 0
+    workers: Workers | None = None  # where trials run (a Dask cluster: --cluster); the results are the same
     progress: ProgressFactory = field(default=lambda label: None)
     note: Callable[[str], None] = field(default=lambda text: None)
     demos: dict[str, Examples] = field(default_factory=dict)
@@ -187,7 +189,7 @@ class Context:
         todo = [e for e in entries if self._key(e, plan) not in self._evals]
         if todo:
             self.note(f"{label}: {len(todo)} policies × {plan.trials} {kind} trials …")
-            ev = evaluate(todo, plan, jobs=self.jobs, progress=self.progress(label))
+            ev = evaluate(todo, plan, jobs=self.jobs, workers=self.workers, progress=self.progress(label))
             for e in todo:
                 self._evals[self._key(e, plan)] = ev.results[e.name]
         return Evaluation(plan, tuple(entries), {e.name: self._evals[self._key(e, plan)] for e in entries})

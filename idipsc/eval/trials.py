@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from idipsc import interp, ir
+from idipsc import interp, ir, parallel
 from idipsc.eval import stats
 from idipsc.eval.social import SOCIAL, run_social
+from idipsc.parallel import Workers
 from idipsc.sim.metrics import TrialResult
 from idipsc.sim.runner import Policy, load_policy, run_trial
 from idipsc.sim.scenarios import CONFIGURATIONS, HUMAN_COUNTS, TIME_LIMIT, Kind, trial_scenario
@@ -88,6 +87,31 @@ class _Job:
     spec: str
     plan: Plan
     trial: int
+    # An .asp policy travels as its emitted Python, so a worker on another machine needs no copy of the file
+    # (nor of the files it `use`s); the emitted module is what the runner would have compiled it to.
+    code: str | None = None
+
+
+def _shipped(spec: str) -> str | None:
+    """The emitted Python of an .asp spec (None for the other kinds, which every worker can load)."""
+    if not spec.endswith(".asp"):
+        return None
+    from idipsc.backend.python import emit_python
+    from idipsc.pipeline import load_policy as compile_policy
+
+    policy, _ = compile_policy(spec)
+    return emit_python(policy, name=Path(spec).stem)
+
+
+def _from_code(code: str, name: str) -> Policy:
+    from idipsc.backend.python import load_module
+
+    step = load_module(code, name).step
+
+    def step_by_name(current: str, state: Mapping[str, object]) -> str:
+        return str(step(current, state).value)
+
+    return step_by_name
 
 
 def run_job(job: _Job) -> TrialResult:
@@ -98,9 +122,10 @@ def run_job(job: _Job) -> TrialResult:
     )
     if job.spec == SOCIAL:
         return run_social(scenario, trial=job.trial, seed=plan.seed)
-    policy = _CACHE.get(job.spec)
+    key = job.spec if job.code is None else job.code
+    policy = _CACHE.get(key)
     if policy is None:
-        policy = _CACHE[job.spec] = load(job.spec)
+        policy = _CACHE[key] = load(job.spec) if job.code is None else _from_code(job.code, Path(job.spec).stem)
     return run_trial(policy, scenario, trial=job.trial, seed=plan.seed).result
 
 
@@ -149,8 +174,10 @@ def from_json(data: Mapping[str, Any]) -> Evaluation:
     return Evaluation(plan, entries, results)
 
 
-def evaluate(entries: Sequence[Entry], plan: Plan, *, jobs: int = 1, progress: Progress | None = None) -> Evaluation:
-    """Run every entry on the plan's trials; the results are identical for any `jobs`.
+def evaluate(entries: Sequence[Entry], plan: Plan, *, jobs: int = 1, workers: Workers | None = None,
+             progress: Progress | None = None) -> Evaluation:
+    """Run every entry on the plan's trials, over `workers` (else `jobs` local processes); the results are
+    identical wherever the trials run.
 
     Each trial's world and policy noise are seeded by (seed, trial) alone, so where a trial runs changes
     nothing; results are put back in (policy, trial) order whatever order the workers finish in.
@@ -161,26 +188,15 @@ def evaluate(entries: Sequence[Entry], plan: Plan, *, jobs: int = 1, progress: P
     for e in entries:  # fail before any worker starts, with the user's spec in the message
         if e.spec != SOCIAL:
             load(e.spec)
-    jobs_list = [(e.name, _Job(e.spec, plan, k)) for e in entries for k in plan.trial_ids()]
-    total = len(jobs_list)
-    out: list[TrialResult | None] = [None] * total
-    if jobs <= 1 or total <= 1:
-        for i, (_, job) in enumerate(jobs_list):
-            out[i] = run_job(job)
-            if progress:
-                progress(i + 1, total)
+    code = {e.name: _shipped(e.spec) for e in entries}
+    jobs_list = [(e.name, _Job(e.spec, plan, k, code[e.name])) for e in entries for k in plan.trial_ids()]
+    if workers is None:
+        with parallel.workers(jobs) as local:
+            out = local.map(run_job, [job for _, job in jobs_list], progress)
     else:
-        # spawn, as the simulator's own runner does: clean workers with no inherited pymunk state.
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=ctx) as pool:
-            futures = {pool.submit(run_job, job): i for i, (_, job) in enumerate(jobs_list)}
-            for done, fut in enumerate(as_completed(futures), start=1):
-                out[futures[fut]] = fut.result()
-                if progress:
-                    progress(done, total)
+        out = workers.map(run_job, [job for _, job in jobs_list], progress)
     results: dict[str, list[TrialResult]] = {e.name: [] for e in entries}
     for (name, _), r in zip(jobs_list, out, strict=True):
-        assert r is not None
         results[name].append(r)
     return Evaluation(plan, tuple(entries), results)
 

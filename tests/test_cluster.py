@@ -1,0 +1,106 @@
+"""`--cluster` on real Dask processes: a `dask scheduler` and `dask worker`s on 127.0.0.1, started here.
+
+Same bytes as `--jobs 1`, with a worker killed mid-run too (its tasks are rerun elsewhere); a scheduler that
+is not there is exit 2 within 10 s, naming its address.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed")
+
+pytestmark = pytest.mark.cluster
+
+ROOT = Path(__file__).resolve().parents[1]
+NICE = ROOT / "examples" / "nice.asp"
+DASK = str(Path(sys.executable).with_name("dask"))
+IDIPSC = [sys.executable, "-c", "from idipsc.cli import main; main()"]
+
+
+class Cluster:
+    def __init__(self, address: str, workers: list[subprocess.Popen[bytes]]) -> None:
+        self.address, self.workers = address, workers
+
+
+def _wait_for_workers(address: str, n: int) -> None:
+    from distributed import Client
+
+    with Client(address, timeout=20) as client:
+        client.wait_for_workers(n, timeout=60)
+
+
+@pytest.fixture()
+def cluster(tmp_path: Path) -> Iterator[Cluster]:
+    info = tmp_path / "scheduler.json"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    scheduler = subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                  "--scheduler-file", str(info)], **quiet)  # type: ignore[call-overload]
+    procs = [scheduler]
+    try:
+        began = time.monotonic()
+        while not info.exists() and time.monotonic() - began < 30:
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        workers = [subprocess.Popen([DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
+                                     "--no-dashboard", "--host", "127.0.0.1"], **quiet)  # type: ignore[call-overload]
+                   for _ in range(2)]
+        procs += workers
+        _wait_for_workers(address, 2)
+        yield Cluster(address, workers)
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def _eval(out: Path, *extra: str, trials: int = 8) -> subprocess.Popen[str]:
+    return subprocess.Popen([*IDIPSC, "eval", str(NICE), "door", "--scenario", "door", "--trials", str(trials),
+                             "-o", str(out), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _finish(proc: subprocess.Popen[str]) -> None:
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+
+
+def test_a_cluster_gives_the_bytes_of_one_process(cluster: Cluster, tmp_path: Path) -> None:
+    alone, spread, local = tmp_path / "alone.json", tmp_path / "spread.json", tmp_path / "local.json"
+    _finish(_eval(alone, "--jobs", "1"))
+    _finish(_eval(spread, "--cluster", cluster.address))
+    _finish(_eval(local, "--cluster", "local:2"))
+    assert alone.read_bytes() == spread.read_bytes() == local.read_bytes()
+
+
+def test_a_worker_killed_mid_run_changes_nothing(cluster: Cluster, tmp_path: Path) -> None:
+    alone, spread = tmp_path / "alone.json", tmp_path / "spread.json"
+    _finish(_eval(alone, "--jobs", "2", trials=24))
+    proc = _eval(spread, "--cluster", cluster.address, trials=24)
+    time.sleep(4.0)  # loading, then the first trials: the worker dies with tasks of its own in hand
+    assert proc.poll() is None, "the run ended before the worker was killed: the test tests nothing"
+    os.kill(cluster.workers[0].pid, signal.SIGKILL)
+    _finish(proc)
+    assert alone.read_bytes() == spread.read_bytes()
+
+
+def test_an_unreachable_scheduler_is_exit_2_naming_it(tmp_path: Path) -> None:
+    began = time.monotonic()
+    done = subprocess.run([*IDIPSC, "eval", str(NICE), "--trials", "2", "--cluster", "tcp://127.0.0.1:9"],
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 2, done.stderr
+    assert "tcp://127.0.0.1:9" in done.stderr and "Traceback" not in done.stderr
+    assert time.monotonic() - began < 10

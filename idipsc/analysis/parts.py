@@ -20,7 +20,7 @@ import numpy as np
 
 from idipsc import ir
 from idipsc.analysis.localize import MIN_MISSES, Localization, reach_masks
-from idipsc.analysis.vector import Value, eval_expr, rule_values
+from idipsc.analysis.vector import CHUNK, Value, eval_expr, rule_values
 from idipsc.demos.examples import BoolArray, Examples
 
 
@@ -54,28 +54,42 @@ def disjuncts(e: ir.Expr) -> list[ir.Expr]:
 
 def part_scores(policy: ir.Policy, examples: Examples, loc: Localization,
                 params: Mapping[str, float] | None = None) -> tuple[PartScore, ...]:
-    """Every disjunct of every `||` line of `policy`, on the examples `loc` localized (same `params`)."""
+    """Every disjunct of every `||` line of `policy`, on the examples `loc` localized (same `params`).
+
+    The counts are sums over examples, so the examples go a chunk at a time (vector.CHUNK): every
+    subexpression's value is kept while a chunk is scored, which over all of a long recording would be most
+    of a check's memory."""
     merged = {**policy.default_params(), **(params or {})}
-    memo: dict[int, Value] = {}
-    values = rule_values(policy, examples, merged, memo=memo)
-    reach = reach_masks(policy, examples, values)
     index = {a: k for k, a in enumerate(policy.domain.actions)}
-    out: list[PartScore] = []
-    for t in loc.transitions:
-        rule = policy.rules[t.rule_index]
-        chain = disjuncts(rule.pred)
-        if len(chain) < 2:
-            continue
-        held = [np.asarray(eval_expr(d, examples, merged, memo=memo), dtype=np.bool_) for d in chain]
-        positive = reach[t.rule_index] & (examples.next == index[rule.target])
-        wrong = np.zeros(len(examples), dtype=np.bool_)
+    lines = [(t, disjuncts(policy.rules[t.rule_index].pred)) for t in loc.transitions]
+    lines = [(t, chain) for t, chain in lines if len(chain) >= 2]
+    if not lines:
+        return ()
+    n = len(examples)
+    wrong_at: dict[int, BoolArray] = {}
+    for t, _ in lines:
+        wrong = np.zeros(n, dtype=np.bool_)
         wrong[t.false_positive_examples] = True
-        only_one: BoolArray = np.sum(held, axis=0) == 1  # where exactly one part holds, that part decides
-        for k, (d, h) in enumerate(zip(chain, held, strict=True)):
-            alone = h & only_one
-            out.append(PartScore(t.rule_index, k, len(chain), d, int((positive & alone).sum()),
-                                 int((wrong & alone).sum())))
-    return tuple(out)
+        wrong_at[t.rule_index] = wrong
+    counts = {(t.rule_index, k): [0, 0] for t, chain in lines for k in range(len(chain))}
+    for lo in range(0, n, CHUNK):
+        rows = np.arange(lo, min(n, lo + CHUNK))
+        part = examples.subset(rows)
+        memo: dict[int, Value] = {}
+        values = rule_values(policy, part, merged, memo=memo)
+        reach = reach_masks(policy, part, values)
+        for t, chain in lines:
+            rule = policy.rules[t.rule_index]
+            held = [np.asarray(eval_expr(d, part, merged, memo=memo), dtype=np.bool_) for d in chain]
+            positive = reach[t.rule_index] & (part.next == index[rule.target])
+            wrong = wrong_at[t.rule_index][rows]
+            only_one: BoolArray = np.sum(held, axis=0) == 1  # where exactly one part holds, that part decides
+            for k, h in enumerate(held):
+                alone = h & only_one
+                counts[(t.rule_index, k)][0] += int((positive & alone).sum())
+                counts[(t.rule_index, k)][1] += int((wrong & alone).sum())
+    return tuple(PartScore(t.rule_index, k, len(chain), d, *counts[(t.rule_index, k)])
+                 for t, chain in lines for k, d in enumerate(chain))
 
 
 __all__ = ["PartScore", "disjuncts", "part_scores"]

@@ -284,11 +284,22 @@ def eval_expr(e: ir.Expr, examples: Examples, params: Mapping[str, float] | None
     return np.ascontiguousarray(np.broadcast_to(v, (n,)), dtype=dtype)
 
 
+# Examples evaluated at once by rule_values when no memo is asked for: bounds the subexpression values kept.
+CHUNK = 1 << 16
+
+
 def rule_values(policy: ir.Policy, examples: Examples, params: Mapping[str, float] | None = None, *,
                 memo: dict[int, Value] | None = None) -> dict[int, BoolArray]:
     """Each rule's predicate on every example, keyed by the rule's index in `policy.rules`; `memo` (for the
     same examples and params only) keeps every subexpression's value for evaluating parts of them later."""
     values = _values(policy, params)
+    n = len(examples)
+    if memo is None and n > CHUNK:
+        # Every subexpression's value is kept while the rules are evaluated (a float array per feature):
+        # over a million examples that is most of a check's memory, so long inputs go a chunk at a time.
+        parts = [rule_values(policy, examples.subset(np.arange(lo, min(n, lo + CHUNK))), params)
+                 for lo in range(0, n, CHUNK)]
+        return {i: np.concatenate([part[i] for part in parts]) for i in range(len(policy.rules))}
     out: dict[int, BoolArray] = {}
     memo = {} if memo is None else memo  # shared: `from A, B` blocks give several rules the very same predicate
     for i, rule in enumerate(policy.rules):

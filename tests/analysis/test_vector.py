@@ -239,3 +239,24 @@ def test_decide_with_explicit_prev(door: ir.Policy) -> None:
     assert [acts[i] for i in decide(door, ex)] == ["Pass", "Pass"]
     prev = np.array([acts.index("Halt"), acts.index("Follow")])
     assert [acts[i] for i in decide(door, ex, prev=prev)] == ["Halt", "Follow"]
+
+
+def test_long_inputs_are_evaluated_a_chunk_at_a_time_with_the_same_values(monkeypatch: pytest.MonkeyPatch
+                                                                          ) -> None:
+    from idipsc.analysis import vector
+    from idipsc.domain import SOCNAV
+
+    policy, _ = load_policy(ROOT / "examples" / "nice.asp")
+    rng = np.random.default_rng(5)
+    n = 1000
+    inputs = {spec.name: (rng.random((n, *spec.shape)) < 0.5 if spec.kind == "bool"
+                          else rng.normal(0.0, 4.0, (n, *spec.shape)))
+              for spec in SOCNAV.inputs}
+    zeros = np.zeros(n, dtype=np.int64)
+    ex = Examples(SOCNAV, inputs, rng.integers(0, 4, n), zeros, zeros, np.zeros(n), np.ones(n), ("x",) * n)
+    whole = rule_values(policy, ex)
+    monkeypatch.setattr(vector, "CHUNK", 77)  # chunks that end anywhere, the last one short
+    chunked = rule_values(policy, ex)
+    assert whole.keys() == chunked.keys()
+    for i in whole:
+        np.testing.assert_array_equal(whole[i], chunked[i])

@@ -1,8 +1,8 @@
 """Door success of repaired policies across demonstration series: how much `idipsc experiment door` depends
 on which door demonstrations repair happens to see.
 
-Run: /work/venv/bin/python bench/bench_door_series.py [--base DIR] [--series 5 15 25] [--trials 200] [--jobs 2]
-     [--features FILE] [--round-min-score S]
+Run: .venv/bin/python bench/bench_door_series.py [--base DIR] [--series 5 15 25] [--trials 200] [--jobs 2]
+     [--cluster ADDRESS] [--features FILE] [--round-min-score S]
 
 Series s repairs Nice-I with the door oracle's ten episodes of series s and Greedy-I with greedy-door's of
 series s + 1, each through the experiment's two correction rounds (learn.ROUND_SERIES_STRIDE), exactly as the
@@ -25,6 +25,7 @@ from pathlib import Path
 from idipsc.analysis.localize import ROUND_MIN_SCORE
 from idipsc.eval import experiments, learn
 from idipsc.eval.trials import Entry, evaluate
+from idipsc.parallel import workers
 from idipsc.sim.metrics import TrialResult
 from idipsc.synth.enumerate import FeatureSpec, load_feature_spec
 
@@ -67,6 +68,7 @@ def main() -> None:
     ap.add_argument("--series", type=int, nargs="+", default=[5, 15, 25])
     ap.add_argument("--trials", type=int, default=experiments.FULL.door_trials)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--cluster", default=None, help="run the trials on Dask: local:N or tcp://HOST:PORT")
     ap.add_argument("--features", type=Path, help="a features file every repair is limited to")
     ap.add_argument("--round-min-score", type=float, default=ROUND_MIN_SCORE,
                     help="the correction rounds' --min-score (default: the experiment's)")
@@ -88,7 +90,8 @@ def main() -> None:
                             encoding="utf-8")
             seconds.append(time.monotonic() - t0)
             entries.append(Entry(f"{name} + {oracle} series {s + offset}", str(path)))
-    ev = evaluate(entries, plan, jobs=args.jobs)
+    with workers(args.jobs, args.cluster) as w:
+        ev = evaluate(entries, plan, workers=w)
     for e in entries:
         res = ev.results[e.name]
         print(f"{e.name:34s} door success {100 * ev.summary(e.name)['success'].mean:5.1f}%  "

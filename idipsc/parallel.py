@@ -17,7 +17,7 @@ import importlib
 import logging
 import multiprocessing
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
 from types import TracebackType
 from typing import Any, Literal, TypeVar
 
@@ -100,10 +100,13 @@ class Dask(Workers):
         self.address = address
         self._cluster: Any = None
         self.client: Any = None
+        # Dask logs its own faults with tracebacks; idipsc says what went wrong in one line instead.
+        for name in ["distributed", *logging.root.manager.loggerDict]:  # each has a level of its own
+            if name.split(".")[0] == "distributed":
+                logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
             if address.startswith("local:"):
                 n = _local_size(address)
-                logging.getLogger("distributed").setLevel(logging.ERROR)
                 self._cluster = self._dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                              dashboard_address=None, silence_logs=logging.ERROR)
                 self.client = self._dd.Client(self._cluster, timeout=CONNECT_TIMEOUT_S)
@@ -111,7 +114,7 @@ class Dask(Workers):
                 self.client = self._dd.Client(address, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError) as exc:
             self.close()
-            raise ClusterError(f"cannot reach the Dask scheduler at {address}: {exc or type(exc).__name__}") from exc
+            raise ClusterError(f"cannot reach the Dask scheduler at {address}: {_first_line(exc)}") from exc
         self._check_versions()
         self.description = f"Dask cluster {address}"
 
@@ -135,8 +138,8 @@ class Dask(Workers):
                 if progress:
                     progress(done, len(tasks))
             return list(self.client.gather(futures))
-        except (OSError, TimeoutError) as exc:
-            raise ClusterError(f"lost the Dask scheduler at {self.address}: {exc or type(exc).__name__}") from exc
+        except (OSError, TimeoutError, CancelledError) as exc:  # cancelled: the scheduler went away
+            raise ClusterError(f"lost the Dask scheduler at {self.address}: {_first_line(exc)}") from exc
         except BaseException:
             self.client.cancel(futures)  # Ctrl-C: nothing is left running for a result no one will read
             raise
@@ -148,6 +151,11 @@ class Dask(Workers):
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _local_size(address: str) -> int:

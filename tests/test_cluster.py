@@ -28,8 +28,9 @@ IDIPSC = [sys.executable, "-c", "from idipsc.cli import main; main()"]
 
 
 class Cluster:
-    def __init__(self, address: str, workers: list[subprocess.Popen[bytes]]) -> None:
-        self.address, self.workers = address, workers
+    def __init__(self, address: str, scheduler: subprocess.Popen[bytes], workers: list[subprocess.Popen[bytes]]
+                 ) -> None:
+        self.address, self.scheduler, self.workers = address, scheduler, workers
 
 
 def _wait_for_workers(address: str, n: int) -> None:
@@ -56,7 +57,7 @@ def cluster(tmp_path: Path) -> Iterator[Cluster]:
                    for _ in range(2)]
         procs += workers
         _wait_for_workers(address, 2)
-        yield Cluster(address, workers)
+        yield Cluster(address, scheduler, workers)
     finally:
         for p in reversed(procs):
             if p.poll() is None:
@@ -95,6 +96,18 @@ def test_a_worker_killed_mid_run_changes_nothing(cluster: Cluster, tmp_path: Pat
     os.kill(cluster.workers[0].pid, signal.SIGKILL)
     _finish(proc)
     assert alone.read_bytes() == spread.read_bytes()
+
+
+def test_a_scheduler_lost_mid_run_is_exit_2_not_a_hang(cluster: Cluster, tmp_path: Path) -> None:
+    out = tmp_path / "lost.json"
+    proc = _eval(out, "--cluster", cluster.address, trials=40)
+    time.sleep(4.0)
+    assert proc.poll() is None, "the run ended before the scheduler was lost: the test tests nothing"
+    cluster.scheduler.kill()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert f"lost the Dask scheduler at {cluster.address}" in err and "Traceback" not in err
+    assert not out.exists()
 
 
 def test_an_unreachable_scheduler_is_exit_2_naming_it(tmp_path: Path) -> None:

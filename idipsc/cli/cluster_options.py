@@ -8,7 +8,7 @@ from typing import Any, TypeVar
 
 import click
 
-from idipsc.parallel import ClusterError, Workers, workers
+from idipsc.parallel import ClusterError, Dask, Workers, workers
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -32,6 +32,8 @@ def opened(jobs: int, cluster: str | None) -> Iterator[Workers]:
     """The workers `--jobs`/`--cluster` ask for, stopped on the way out; cluster faults are exit 2."""
     try:
         with workers(jobs, cluster) as w:
+            if isinstance(w, Dask):
+                click.echo(f"{w.description}: {w.alive()} workers alive", err=True)
             yield w
     except ClusterError as exc:
         raise ClusterUnavailable(str(exc)) from exc

@@ -148,6 +148,22 @@ def smtlib(problem: Problem) -> str:
 # then only guards against runaway calls, so an answer does not depend on the machine's load.
 RLIMIT_PER_SECOND = 1_500_000  # about what z3 4.x counts per second on this project's 2-core machines
 
+# Memory for all of z3 in a process (its global `memory_max_size`, MB), set when any solver module loads:
+# within its work budget an Optimize call can grow by hundreds of MB a second, and an unbounded one took a
+# door repair to 23 GB and the machine's memory with it. Past the cap z3 raises "out of memory", which
+# every caller reads as the budget running out: the best answer so far, said to be out of time.
+MEMORY_MAX_MB = 4096
+z3.set_param("memory_max_size", MEMORY_MAX_MB)
+
+
+def check(solver: z3.Optimize | z3.Solver) -> z3.CheckSatResult:
+    """`solver.check()`, with z3 running out of memory (MEMORY_MAX_MB) answered as "unknown", like its
+    work budget running out."""
+    try:
+        return solver.check()
+    except z3.Z3Exception:
+        return z3.unknown
+
 
 def solve(problem: Problem, *, timeout_s: float | None = None, seed: int = 0) -> Solution:
     """Lexicographic optimum: most satisfied soft weight first, then least Σ|θ − start| / scale."""
@@ -161,7 +177,7 @@ def solve(problem: Problem, *, timeout_s: float | None = None, seed: int = 0) ->
         opt.set("rlimit", max(1, int(timeout_s * RLIMIT_PER_SECOND)))
         opt.set("timeout", max(1, int(timeout_s * 3000)))  # 3x: the hard stop behind the budget
     opt.from_string(smtlib(problem))
-    result = opt.check()
+    result = check(opt)
     # The hard constraints (|θ − start| bounds) are always satisfiable, so "unknown" means a limit stopped
     # z3 (it often gives no better reason): reported as a timeout, with the best model it had. Deciding
     # this by the reason alone, not by the time spent, keeps the answer independent of the machine's load.

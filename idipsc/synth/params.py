@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 import z3
 
-from idipsc.synth.maxsmt import RLIMIT_PER_SECOND
+from idipsc.synth.maxsmt import RLIMIT_PER_SECOND, check
 from idipsc.synth.objective import EDGE_SHARE
 
 FloatArray = npt.NDArray[np.float64]
@@ -414,7 +414,7 @@ def solve_maxsmt(f: Formula, pos: BoolArray, neg: BoolArray, weight: FloatArray,
         opt.add_soft(want if pos[i] else z3.Not(want), repr(float(weight[i])))
     if hard_stop is not None:
         opt.set("timeout", max(1, int((hard_stop - (time.monotonic() - began)) * 1000)))
-    result = opt.check()
+    result = check(opt)
     if result != z3.sat:
         values = dict(start) if start is not None else dict.fromkeys(params, 0.0)
         return _scored(f, pos, neg, weight, values, timed_out=True)

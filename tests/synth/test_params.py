@@ -156,3 +156,25 @@ def test_no_cut_in_the_outer_edge_of_a_feature() -> None:
     srt = P.Presorted.of(values)
     assert srt.cut_ok[0].tolist() == [True, True, True, True, False]
     assert not srt.inside_edges(0, np.pi - 1e-7) and srt.inside_edges(0, 1.5)
+
+
+def test_z3_out_of_memory_is_read_as_out_of_budget() -> None:
+    """maxsmt.MEMORY_MAX_MB caps z3 for the whole process; past it z3 raises, and `check` answers unknown."""
+    import random
+
+    import z3
+
+    from idipsc.synth import maxsmt
+
+    assert z3.get_param("memory_max_size") == str(maxsmt.MEMORY_MAX_MB)
+    rng = random.Random(1)
+    xs = [z3.Real(f"x{i}") for i in range(60)]
+    opt = z3.Optimize()
+    for _ in range(3000):
+        a, b, c = rng.sample(xs, 3)
+        opt.add_soft(a * b + c > rng.random(), 1)
+    z3.set_param("memory_max_size", 30)
+    try:
+        assert maxsmt.check(opt) == z3.unknown
+    finally:
+        z3.set_param("memory_max_size", maxsmt.MEMORY_MAX_MB)

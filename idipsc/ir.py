@@ -6,6 +6,7 @@ this IR, never on the surface AST, so they cannot disagree about what a name or 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal
@@ -244,6 +245,30 @@ def const_bool(e: Expr) -> bool | None:
                 return False if False in (va, vb) else (True if va is vb is True else None)
             return True if True in (va, vb) else (False if va is vb is False else None)
     return None
+
+
+def children(e: Expr) -> tuple[Expr, ...]:
+    """The direct subexpressions of `e`, left to right (a `Pow`'s exponent is a number, not one)."""
+    match e:
+        case Const() | InputRef() | ParamRef() | PredHole():
+            return ()
+        case Neg(operand=o) | Not(operand=o) | Pow(base=o) | Component(operand=o):
+            return (o,)
+        case Arith(left=a, right=b) | Compare(left=a, right=b) | Logic(left=a, right=b) | MakeVec(x=a, y=b):
+            return (a, b)
+        case Prim(args=args):
+            return args
+    raise AssertionError(f"not an expression: {e!r}")
+
+
+def walk(e: Expr) -> Iterator[Expr]:
+    """`e` and every subexpression, in source order (pre-order, left to right); iterative, so a condition
+    nested as deep as the parser allows is walked without Python's recursion limit."""
+    stack = [e]
+    while stack:
+        x = stack.pop()
+        yield x
+        stack.extend(reversed(children(x)))
 
 
 def atom_count(e: Expr) -> int:

@@ -96,30 +96,9 @@ def _values(res: SynthResult, ex: Examples) -> BoolArray:
     return np.asarray(vector.eval_expr(res.pred, ex, params), dtype=np.bool_)
 
 
-def _input_words(e: ir.Expr, out: list[str]) -> None:
-    """The first word of every input's name the expression reads, in order."""
-    match e:
-        case ir.InputRef(name=name):
-            out.append(name.split("_")[0])
-        case ir.Const() | ir.ParamRef() | ir.PredHole():
-            pass
-        case ir.Neg(operand=o) | ir.Not(operand=o) | ir.Pow(base=o) | ir.Component(operand=o):
-            _input_words(o, out)
-        case ir.Arith(left=a, right=b) | ir.Compare(left=a, right=b) | ir.Logic(left=a, right=b):
-            _input_words(a, out)
-            _input_words(b, out)
-        case ir.MakeVec(x=a, y=b):
-            _input_words(a, out)
-            _input_words(b, out)
-        case ir.Prim(args=args):
-            for a in args:
-                _input_words(a, out)
-
-
 def _topic(pred: ir.Expr) -> str:
     """The word most of the condition's inputs start with (`door_open`, `door_pos` → `door`), else ''."""
-    words: list[str] = []
-    _input_words(pred, words)
+    words = [x.name.split("_")[0] for x in ir.walk(pred) if isinstance(x, ir.InputRef)]
     if not words:
         return ""
     best = max(sorted(set(words)), key=words.count)

@@ -56,30 +56,7 @@ _Linear = tuple[dict[str, FloatArray], FloatArray]
 
 def params_of(e: ir.Expr) -> tuple[str, ...]:
     """The parameters an expression uses, in order of first appearance."""
-    out: dict[str, None] = {}
-
-    def go(x: ir.Expr) -> None:
-        match x:
-            case ir.ParamRef(name=name):
-                out[name] = None
-            case ir.Const() | ir.InputRef() | ir.PredHole():
-                pass
-            case ir.Neg(operand=o) | ir.Not(operand=o) | ir.Pow(base=o) | ir.Component(operand=o):
-                go(o)
-            case ir.Arith(left=a, right=b) | ir.Compare(left=a, right=b) | ir.Logic(left=a, right=b):
-                go(a)
-                go(b)
-            case ir.MakeVec(x=a, y=b):
-                go(a)
-                go(b)
-            case ir.Prim(args=args):
-                for a in args:
-                    go(a)
-            case _:
-                assert_never(x)
-
-    go(e)
-    return tuple(out)
+    return tuple(dict.fromkeys(x.name for x in ir.walk(e) if isinstance(x, ir.ParamRef)))
 
 
 def partial_eval(pred: ir.Expr, examples: Examples, free: Collection[str], fixed: Mapping[str, float]) -> PForm:

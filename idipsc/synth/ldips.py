@@ -29,6 +29,7 @@ from idipsc.analysis.localize import Segments, demo_segments
 from idipsc.demos.examples import Examples, IntArray
 from idipsc.domain import Domain
 from idipsc.pipeline import Compilation
+from idipsc.printer import format_text
 from idipsc.resources import stdlib_path
 from idipsc.synth import objective
 from idipsc.synth import params as P
@@ -514,7 +515,8 @@ def policy_text(domain: Domain, rules: Sequence[tuple[str, str, SynthResult]], h
             continue
         body = "".join(f"    to {t} when {r.text};\n" for t, r in mine)
         out.append(f"\nfrom {src} {{\n{body}}}\n")
-    return "".join(out)
+    # Laid out as `idipsc fmt` lays it out: long conditions broken within 100 columns, `fmt --check` clean.
+    return format_text("".join(out))
 
 
 # ----------------------------------------------------------------------------------------- sketches

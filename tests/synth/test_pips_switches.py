@@ -23,6 +23,7 @@ from idipsc.cli import main
 from idipsc.demos.examples import Examples, concat
 from idipsc.demos.pips import read_pips
 from idipsc.pipeline import compile_file
+from idipsc.printer import format_text
 from idipsc.synth import ldips
 from idipsc.synth.enumerate import build_features, robot_frame, slot_guards
 from idipsc.synth.render import render
@@ -120,7 +121,10 @@ def test_empty_sensor_slots_are_never_thresholded(tmp_path: Path) -> None:
     out = tmp_path / "nice.asp"
     result = CliRunner().invoke(main, ["synth", str(data), "-o", str(out)])
     assert result.exit_code == 0, result.output
-    for line in (x for x in out.read_text().splitlines() if " when " in x):
+    text = out.read_text()
+    assert max(map(len, text.splitlines())) <= 100 and format_text(text) == text  # readable, fmt-clean
+    # each `to` line whole (a long condition is broken over lines, as `idipsc fmt` breaks it)
+    for line in (" ".join(x.split()) for x in out.read_text().split(";") if " when " in x):
         for slot in re.findall(r"\b(front|fLeft|fRight)_[pv]\b", line):
             assert f"norm({slot}_p) < 1000.0 m &&" in line, line
     loc = localize(compile_file(out).policy, ex)  # type: ignore[arg-type]

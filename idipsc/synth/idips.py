@@ -433,7 +433,8 @@ class _Run:
         if ext is None:
             return None
         lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in ext.params]
-        edits = [edit.replace_predicate(rule, _fitted(ext.text, rule.pred_span.col - 1), self.path)]
+        edits = [edit.replace_predicate(rule, _fitted(ext.text, rule.pred_span.col - 1,
+                                                      _rest_of_line(base.text, rule.pred_span.end_pos)), self.path)]
         if lines:
             edits.append(edit.new_params(base.comp, base.text, lines))
         atoms = max(1, ir.atom_count(ext.pred) - ir.atom_count(rule.pred))
@@ -612,12 +613,19 @@ class _Run:
         return not self.opts.params_only and not self.out_of_time() and self.add_missing()
 
 
-def _fitted(pred: str, column: int) -> str:
-    """A predicate spliced in at `column`: as written where its line still fits in MAX_COLUMNS (the user's
-    own P stays byte-identical), else laid out as `idipsc fmt` would."""
-    if "\n" not in pred and column + len(pred) + 1 <= MAX_COLUMNS:
+def _rest_of_line(text: str, end: int) -> int:
+    """How many characters follow position `end` on its line (`;` and any trailing comment)."""
+    stop = text.find("\n", end)
+    return len((text[end:] if stop < 0 else text[end:stop]).rstrip())
+
+
+def _fitted(pred: str, column: int, tail: int = 1) -> str:
+    """A predicate spliced in at `column`, followed on its last line by `tail` characters (the `;` and a
+    trailing comment the line keeps): as written where its line still fits in MAX_COLUMNS (the user's own
+    P stays byte-identical), else laid out as `idipsc fmt` would, the last line leaving room for the tail."""
+    if "\n" not in pred and column + len(pred) + tail <= MAX_COLUMNS:
         return pred
-    return wrap_condition(pred, column)
+    return wrap_condition(pred, column, tail=tail)
 
 
 def _fn_line(name: str, body: str) -> str:

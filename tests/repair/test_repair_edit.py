@@ -85,3 +85,21 @@ def test_overlapping_edits_are_refused() -> None:
         edit.apply("abcdef", [edit.Edit(0, 3, "x"), edit.Edit(2, 4, "y")])
     assert edit.apply("abc", []) == "abc"
     assert edit.unified_diff("abc\n", "abc\n", "x") == ""
+
+
+def test_an_extended_line_leaves_room_for_its_trailing_comment() -> None:
+    """A held-out everyday repair (series 219) extended `to Halt when leader() && gap() < too_close;   //
+    too close behind: let the gap open` and printed a 130-column last line: the comment stays, and the
+    condition is broken so that the line with it fits in 100 columns."""
+    from idipsc.synth.idips import _fitted, _rest_of_line
+
+    line = "    to Halt    when leader() && gap() < too_close;   // too close behind: let the gap open\n"
+    start = line.index("leader")
+    end = line.index(";")
+    pred = ("(leader() && gap() < too_close && human_pos[0].x < follow_halt_human0_x)"
+            " || dot(human_pos[0], goal - door_pos) < follow_halt_human0_goal_door_dot")
+    tail = _rest_of_line(line, end)
+    assert tail == len(";   // too close behind: let the gap open")
+    out = line[:start] + _fitted(pred, start, tail) + line[end:]
+    assert max(len(x) for x in out.splitlines()) <= 100, out
+    assert out.rstrip().endswith("_dot;   // too close behind: let the gap open")

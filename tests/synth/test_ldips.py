@@ -46,7 +46,8 @@ def test_recovers_a_policy_with_shared_sources_under_noise() -> None:
     theirs = float((decide(generator, test) == test.next).mean())
     print(f"\nheld-out satisfaction {ours:.4f}, generator's {theirs:.4f}\n{text}")
     assert ours >= 0.98 * theirs
-    assert "to Halt when" in text and "to Follow when" in text  # the two lines out of GoAlone
+    flat = " ".join(text.split())  # the formatter aligns `to Halt   when` under `to Follow when`
+    assert "to Halt when" in flat and "to Follow when" in flat  # the two lines out of GoAlone
 
 
 def test_same_inputs_same_text() -> None:

@@ -3,17 +3,16 @@
 from __future__ import annotations
 
 import importlib
-import multiprocessing
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
 from idipsc.domain import SOCNAV
+from idipsc.parallel import workers
 from idipsc.sim import controllers
 from idipsc.sim.metrics import Accumulator, TrialResult, result
 from idipsc.sim.oracles import ORACLES, make_oracle
@@ -185,15 +184,11 @@ def run_trials(
         _Job(policy, kind, seed, first_trial + k, humans, speed, time_limit, record, stop_at_goal)
         for k in range(trials)
     ]
-    if jobs <= 1 or trials <= 1:
-        return [_run_job(j) for j in job_list]
     # fork on Linux: workers start at once and callers need no `if __name__ == "__main__"` guard; spawn
     # elsewhere (fork is unsafe on macOS). Either way each trial depends only on (seed, trial).
-    method = "fork" if sys.platform.startswith("linux") else "spawn"
-    ctx = multiprocessing.get_context(method)
-    with ProcessPoolExecutor(max_workers=min(jobs, trials), mp_context=ctx) as pool:
-        chunk = max(1, trials // (4 * jobs))
-        return list(pool.map(_run_job, job_list, chunksize=chunk))
+    method: Literal["fork", "spawn"] = "fork" if sys.platform.startswith("linux") else "spawn"
+    with workers(jobs, method=method) as w:
+        return w.map(_run_job, job_list)
 
 
 def results(trials: Sequence[Trial]) -> list[TrialResult]:

@@ -41,16 +41,14 @@ def constant_truth(policy: ir.Policy, expr: ir.Expr, *, budget_s: float = BUDGET
 
 def constant_lines(policy: ir.Policy, before: ir.Policy | None = None, *, budget_s: float = BUDGET_S
                    ) -> list[tuple[ir.Rule, bool]]:
-    """The `to` lines of `policy` not in `before` (same source, target and condition as printed) whose
+    """The `to` lines of `policy` not in `before` (same source, target and condition, as IR) whose
     condition is constant, each with its constant truth. A condition written as a constant (`false`: a
     sketch's hole with no demonstration of its switch) says so itself and is not counted: the question is
     for constants hidden in thresholds and assumptions."""
-    from idipsc.synth.render import render  # the printer, to compare conditions as the file shows them
-
-    old = set() if before is None else {(r.source, r.target, render(r.pred)) for r in before.rules}
+    old = set() if before is None else {(r.source, r.target, r.pred) for r in before.rules}  # IR ignores spans
     out: list[tuple[ir.Rule, bool]] = []
     for rule in policy.rules:
-        if (rule.source, rule.target, render(rule.pred)) in old or ir.const_bool(rule.pred) is not None:
+        if (rule.source, rule.target, rule.pred) in old or ir.const_bool(rule.pred) is not None:
             continue
         truth = constant_truth(policy, rule.pred, budget_s=budget_s)
         if truth is not None:

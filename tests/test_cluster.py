@@ -40,6 +40,16 @@ def _wait_for_workers(address: str, n: int) -> None:
         client.wait_for_workers(n, timeout=60)
 
 
+def _wait_for_tasks(address: str) -> None:
+    """Until the scheduler has given some worker a task (the command is past loading and connecting)."""
+    from distributed import Client
+
+    with Client(address, timeout=20) as watcher:
+        began = time.monotonic()
+        while not any(watcher.processing().values()) and time.monotonic() - began < 60:
+            time.sleep(0.05)
+
+
 @pytest.fixture()
 def cluster(tmp_path: Path) -> Iterator[Cluster]:
     info = tmp_path / "scheduler.json"
@@ -89,9 +99,9 @@ def test_a_cluster_gives_the_bytes_of_one_process(cluster: Cluster, tmp_path: Pa
 
 def test_a_worker_killed_mid_run_changes_nothing(cluster: Cluster, tmp_path: Path) -> None:
     alone, spread = tmp_path / "alone.json", tmp_path / "spread.json"
-    _finish(_eval(alone, "--jobs", "2", trials=24))
-    proc = _eval(spread, "--cluster", cluster.address, trials=24)
-    time.sleep(4.0)  # loading, then the first trials: the worker dies with tasks of its own in hand
+    _finish(_eval(alone, "--jobs", "2", trials=80))
+    proc = _eval(spread, "--cluster", cluster.address, trials=80)
+    _wait_for_tasks(cluster.address)  # the worker dies with trials of its own in hand
     assert proc.poll() is None, "the run ended before the worker was killed: the test tests nothing"
     os.kill(cluster.workers[0].pid, signal.SIGKILL)
     _finish(proc)
@@ -100,8 +110,8 @@ def test_a_worker_killed_mid_run_changes_nothing(cluster: Cluster, tmp_path: Pat
 
 def test_a_scheduler_lost_mid_run_is_exit_2_not_a_hang(cluster: Cluster, tmp_path: Path) -> None:
     out = tmp_path / "lost.json"
-    proc = _eval(out, "--cluster", cluster.address, trials=40)
-    time.sleep(4.0)
+    proc = _eval(out, "--cluster", cluster.address, trials=80)
+    _wait_for_tasks(cluster.address)
     assert proc.poll() is None, "the run ended before the scheduler was lost: the test tests nothing"
     cluster.scheduler.kill()
     _, err = proc.communicate(timeout=60)

@@ -116,16 +116,17 @@ def new_fn(comp: Compilation, text: str, line: str) -> Edit:
     return Edit(pos, pos, f"{lead}{line}\n", order=1)
 
 
-def guard_block(comp: Compilation, text: str, sources: Sequence[str], target: str, pred: str) -> Edit:
-    """A `from` block of one line, `to target when pred`, before the file's first `from` block: it comes
-    first among the lines of each of `sources` (guard.py)."""
+def guard_block(comp: Compilation, text: str, sources: Sequence[str], target: str, pred: str,
+                after: int = 0) -> Edit:
+    """A `from` block of one line, `to target when pred`, before the file's first `from` block but the first
+    `after` (earlier guards' blocks): it comes first among the lines of each of `sources` (guard.py)."""
     blocks = [d for d in _root(comp).decls if isinstance(d, ast.FromBlock) and d.span.file == comp.path]
     head = f"    to {target} when "
     block = f"from {', '.join(sources)} {{\n{head}{wrap_condition(pred, len(head))};\n}}\n"
-    if not blocks:
+    if len(blocks) <= after:
         lead = "" if text.endswith("\n") or not text else "\n"
         return Edit(len(text), len(text), f"{lead}\n{block}")
-    pos = _line_start(text, blocks[0].span.start_pos)
+    pos = _line_start(text, blocks[after].span.start_pos)
     # Comment lines just above the first block belong to it: the guard goes above them.
     while pos > 0:
         prev = _line_start(text, pos - 1)

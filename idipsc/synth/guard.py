@@ -11,6 +11,14 @@ A source's examples split three ways under a guard: where it holds and the demon
 (or stayed there a few lenient steps before switching to it), the guard is right; where it holds and the
 policy already agreed with a different choice, it breaks the policy; everywhere else it changes nothing
 that counts. Synthesis sees exactly the first two groups as positives and negatives.
+
+The target itself as a source is a stay line written first (`from Halt { to Halt when G; … }`): while G
+holds, no line can take the robot out of Halt. So its negatives are every demonstrated exit from the
+target, whether the policy got that exit right or not: where G holds there, the robot cannot leave as the
+demonstrator did, by any line, now or after any later repair. Counting only the exits the policy had right
+let a condition that holds nearly everywhere (`goal.y > -0.05 m`) pay with the stays of a wait, and left a
+robot halted for good in the hallway. Each source's line must also pay for itself at that source's
+switches (`line_price`), not ride on another source's gain.
 """
 
 from __future__ import annotations
@@ -56,7 +64,14 @@ class _Groups:
 
     pos: dict[str, BoolArray]
     neg: dict[str, BoolArray]
-    switches: float  # weight of the switch examples the guard serves: into the target, or out of it
+    served: dict[str, BoolArray]  # per source: the switch examples its line serves (into or out of the target)
+    switches: float  # weight of the switch examples the guard serves, over every source
+
+    def line_price(self, source: str, ex: Examples, mask: BoolArray | None = None) -> float:
+        """What the guard's line in `source` must gain there: one atom's price at that source's switches
+        (each line is one more decision a reader must follow, as an atom is)."""
+        served = self.served[source] if mask is None else self.served[source] & mask
+        return objective.atom_price(float(ex.weight[served].sum()))
 
     def union(self, sources: Sequence[str], mask: BoolArray | None = None) -> tuple[BoolArray, BoolArray]:
         pos = np.logical_or.reduce([self.pos[s] for s in sources])
@@ -81,10 +96,12 @@ def groups(policy: ir.Policy, ex: Examples, params: dict[str, float], late: Late
         if k != t:
             right |= here & late(k, t)
         pos[s] = right & ~agrees
-        neg[s] = here & agrees & ~right
-    served = np.isin(ex.prev, [actions.index(s) for s in sources]) & (ex.next != ex.prev)
-    served &= (ex.next == t) | (ex.prev == t)
-    return _Groups(pos, neg, float(ex.weight[served].sum()))
+        # in the target itself, every demonstrated exit: the stay line would block it
+        neg[s] = here & ~right & (agrees | (k == t))
+    switch = (ex.next != ex.prev) & ((ex.next == t) | (ex.prev == t))
+    served = {s: switch & (ex.prev == actions.index(s)) for s in sources}
+    every = np.logical_or.reduce(list(served.values()))
+    return _Groups(pos, neg, served, float(ex.weight[every].sum()))
 
 
 def _net(h: BoolArray, pos: BoolArray, neg: BoolArray, w: FloatArray) -> float:
@@ -126,7 +143,8 @@ def find(
     """The guard to `target` over `sources` that pays for its atoms on held-out episodes, or None.
 
     Its size is chosen by the held-out gain less the atoms' price (objective.py), then its condition is
-    fitted on every example, and each source keeps the guard only where it gains there. With a single
+    fitted on every example, and each source keeps the guard only where its line pays for itself there
+    (`line_price`). With a single
     episode there is nothing to hold out, and no guard is proposed.
     """
     g = groups(policy, ex, params, late, target, sources)
@@ -151,7 +169,7 @@ def find(
             if ir.const_bool(res.pred) is not None:
                 return None
             h = _values(res, ex)
-            kept = [s for s in sources if _net(h & train, g.pos[s], g.neg[s], w) > 0]
+            kept = [s for s in sources if _net(h & train, g.pos[s], g.neg[s], w) >= g.line_price(s, ex, train)]
             return lambda test: sum(_net(h & test, g.pos[s], g.neg[s], w) for s in kept)
 
         return objective.held_out_gain(fit, folds)
@@ -169,7 +187,7 @@ def find(
     if ir.const_bool(res.pred) is not None:
         return None
     h = _values(res, ex)
-    kept = tuple(s for s in sources if _net(h, g.pos[s], g.neg[s], w) >= objective.MIN_ATOM_PRICE)
+    kept = tuple(s for s in sources if _net(h, g.pos[s], g.neg[s], w) >= g.line_price(s, ex))
     gain = sum(_net(h, g.pos[s], g.neg[s], w) for s in kept)
     atoms = ir.atom_count(res.pred)
     if len(kept) < 2 or not objective.pays(gain, atoms, g.switches):
@@ -180,10 +198,11 @@ def find(
                  res.timed_out)
 
 
-def with_guard(policy: ir.Policy, guard: Guard, path: str) -> ir.Policy:
-    """The policy with the guard's line first among each of its sources' lines of `path` (the IR the edit
-    compiles to: a new block before the file's first `from` block)."""
-    first = next((i for i, r in enumerate(policy.rules) if r.span.file == path), len(policy.rules))
+def with_guard(policy: ir.Policy, guard: Guard, path: str, after: int = 0) -> ir.Policy:
+    """The policy with the guard's line first among each of its sources' lines of `path`, after the first
+    `after` lines there (earlier guards'): the IR the edit compiles to, a new block before the file's first
+    `from` block that is not an earlier guard's."""
+    first = next((i for i, r in enumerate(policy.rules) if r.span.file == path), len(policy.rules)) + after
     new = tuple(ir.Rule(s, guard.target, guard.pred, 0) for s in guard.sources)
     rules = (*policy.rules[:first], *new, *policy.rules[first:])
     return replace(policy, params=policy.params + guard.params, rules=rules)

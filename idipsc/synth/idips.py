@@ -163,6 +163,9 @@ class _Run:
         self.hole_params: list[str] = []  # param lines added for holes (dropped again by --keep-holes)
         self.extended: set[tuple[str, str, int]] = set()
         self.guarded: set[str] = set()  # targets given a guard (one each)
+        # lines of each guard added, in order: the file's first blocks; a later guard goes after them, so
+        # that one found later (it gained less on held-out episodes) never overrides one found before it
+        self.guard_lines: list[int] = []
         self.guards_done = False  # no guard paid last time: not sought again (each search synthesizes)
         # Lines no change could help are not tried again after other lines change: each try costs a
         # synthesis, and a repair elsewhere seldom makes an unrepairable line repairable.
@@ -483,10 +486,11 @@ class _Run:
         for g in sorted(found, key=lambda g: -g.held_out):
             lines = [render.param_decl(p.name, p.dim, _num(p.default)) for p in g.params]
             edits = [edit.new_fn(st.comp, st.text, _fn_line(g.name, g.text)),
-                     edit.guard_block(st.comp, st.text, g.sources, g.target, f"{g.name}()")]
+                     edit.guard_block(st.comp, st.text, g.sources, g.target, f"{g.name}()",
+                                      after=len(self.guard_lines))]
             if lines:
                 edits.append(edit.new_params(st.comp, st.text, lines))
-            new = self._try(st, edits, guard.with_guard(st.policy, g, self.path), None)
+            new = self._try(st, edits, guard.with_guard(st.policy, g, self.path, after=sum(self.guard_lines)), None)
             if new is None:
                 continue
             detail = (f"new first line `to {g.target} when {g.name}()` from {', '.join(g.sources)}, "
@@ -495,6 +499,7 @@ class _Run:
                          "timeout" if g.timed_out else "ok", (), tuple(lines), g.atoms)
             if self.commit([cand]):
                 self.guarded.add(g.target)
+                self.guard_lines.append(len(g.sources))
                 return True
         self.guards_done = True
         return False

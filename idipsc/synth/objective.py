@@ -44,6 +44,11 @@ MOVE_PRICE = 1.0
 # the feature takes: a cut in the outer edge separates a degenerate corner of the data (an angle saturated at
 # π, a sensor's clipped reading), which no new situation will meet in the same way.
 EDGE_SHARE = 0.01
+# … and between two values this share of the span apart or more. Closer values differ by rounding noise
+# (a sum that is 0 on one side and -1.4e-15 m on the other), not by anything a sensor can tell apart: a
+# cut there is a sign test of arithmetic error. Real neighbouring values in thousands of examples lie a
+# thousandth of the span apart or more, and float noise on metre-sized values is ~1e-15 m.
+RESOLUTION_SHARE = 1e-9
 # Folds of whole episodes for the held-out check (a demonstration series has 8–10 episodes: 3 folds keep
 # two thirds of them for fitting while each fold still holds several episodes).
 FOLDS = 3
@@ -176,6 +181,7 @@ __all__ = [
     "MIN_ATOM_PRICE",
     "MOVE_PRICE",
     "NO_EVENTS",
+    "RESOLUTION_SHARE",
     "SPURIOUS_SWITCH_COST",
     "SWITCH_WINDOW",
     "LineEvents",

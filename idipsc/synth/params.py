@@ -12,7 +12,7 @@ import numpy.typing as npt
 import z3
 
 from idipsc.synth.maxsmt import RLIMIT_PER_SECOND, check
-from idipsc.synth.objective import EDGE_SHARE
+from idipsc.synth.objective import EDGE_SHARE, RESOLUTION_SHARE
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -93,7 +93,7 @@ class Presorted:
     order: IntArray  # (F, m): order[f, k] is the example at sorted position k of feature f, NaN last
     sv: FloatArray  # (F, m) sorted values
     valid: IntArray  # (F,) non-NaN count per feature
-    cut_ok: BoolArray  # (F, m-1) the cut after sorted position k separates distinct values, inside the edges
+    cut_ok: BoolArray  # (F, m-1) the cut after sorted position k separates values told apart, inside the edges
 
     @staticmethod
     def of(values: FloatArray) -> Presorted:
@@ -108,19 +108,27 @@ class Presorted:
             if sv.shape[1] > 1:
                 lo = sv[:, :1]
                 hi = np.take_along_axis(sv, np.maximum(valid - 1, 0)[:, None], axis=1)
-                band = EDGE_SHARE * (hi - lo)
+                span = hi - lo
+                band = EDGE_SHARE * span
                 mid = sv[:, :-1] / 2.0 + sv[:, 1:] / 2.0
                 cut_ok &= (mid - lo >= band) & (hi - mid >= band)  # objective.EDGE_SHARE
+                cut_ok &= sv[:, 1:] - sv[:, :-1] >= RESOLUTION_SHARE * span  # objective.RESOLUTION_SHARE
         return Presorted(order, sv, valid, cut_ok)
 
-    def inside_edges(self, row: int, theta: float) -> bool:
-        """θ lies inside the edge band of feature `row` (objective.EDGE_SHARE), as every scanned cut does."""
+    def admits(self, row: int, theta: float) -> bool:
+        """θ is a cut the scans could make on feature `row`: inside the edge band (objective.EDGE_SHARE) and
+        between neighbouring values told apart (objective.RESOLUTION_SHARE)."""
         n = int(self.valid[row])
         if n == 0:
             return False
-        lo, hi = float(self.sv[row, 0]), float(self.sv[row, n - 1])
+        values = self.sv[row, :n]
+        lo, hi = float(values[0]), float(values[-1])
         band = EDGE_SHARE * (hi - lo)
-        return theta - lo >= band and hi - theta >= band
+        if not (theta - lo >= band and hi - theta >= band):
+            return False
+        k = int(np.searchsorted(values, theta, side="left"))  # values[k-1] < θ <= values[k]
+        below, above = float(values[k - 1]), float(values[k])
+        return above - below >= RESOLUTION_SHARE * (hi - lo)
 
     @property
     def features(self) -> int:

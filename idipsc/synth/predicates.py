@@ -301,9 +301,9 @@ class _Search:
             return c
         if sol.score <= c.score + self.tol:
             return c
-        if not all(self.sorted.inside_edges(a.feature, sol.values[names[k]])
+        if not all(self.sorted.admits(a.feature, sol.values[names[k]])
                    for k, a in enumerate(c.atoms) if a.feature >= 0):
-            return c  # z3 is free to cut at an edge the scans refuse (objective.EDGE_SHARE)
+            return c  # z3 is free to cut where the scans refuse to (an edge, or between noise-close values)
         atoms = tuple(a if a.feature < 0 else self.atom(a.feature, a.op or "<", sol.values[names[k]])
                       for k, a in enumerate(c.atoms))
         return _Cand(atoms, c.logic, self.score_of(_combine([a.mask for a in atoms], c.logic)))

@@ -55,27 +55,23 @@ def classify(holds: BoolArray, positive: BoolArray, negative: BoolArray) -> Faul
     return "false_positives" if fp else ("false_negatives" if fn else "none")
 
 
-def _outer_parens(text: str) -> bool:
-    """Whether the whole text is one parenthesized expression (`(a || b)`, not `(a) || (b)`)."""
-    t = text.strip()
-    if not (t.startswith("(") and t.endswith(")")):
-        return False
-    depth = 0
-    for i, ch in enumerate(t):
-        depth += ch == "("
-        depth -= ch == ")"
-        if depth == 0 and i < len(t) - 1:
-            return False
-    return True
-
-
 def _is_or(e: ir.Expr) -> bool:
     return isinstance(e, ir.Logic) and e.op == "||"
 
 
 def _wrap(text: str, e: ir.Expr) -> str:
-    """Parenthesize an operand of `&&` when it is a top-level `||` (precedence: `&&` binds tighter)."""
-    return f"({text})" if _is_or(e) and not _outer_parens(text) else text
+    """Parenthesize an operand of `&&` when it is a top-level `||` (precedence: `&&` binds tighter). The
+    text decides, not the IR: a call of a `fn` whose body is an `||` is one operand as written."""
+    return f"({text})" if _is_or(e) and _or_outside_parens(text) else text
+
+
+def _or_outside_parens(text: str) -> bool:
+    depth = 0
+    for i, ch in enumerate(text):
+        depth += (ch == "(") - (ch == ")")
+        if depth == 0 and text.startswith("||", i):
+            return True
+    return False
 
 
 def extend(
@@ -211,7 +207,13 @@ def rule_masks(
 ) -> tuple[dict[int, BoolArray], list[tuple[BoolArray, BoolArray]], dict[str, BoolArray]]:
     """Each rule's value, its (positive, negative) examples among those reaching it, and what reaches
     the end of each source's lines. With `late`, the stays just before a demonstrated switch of a
-    rule's pair are not among its negatives (see analysis/lenient.py)."""
+    rule's pair are not among its negatives (see analysis/lenient.py).
+
+    A stay line (`from Halt { to Halt when … }`) decides a stay only where the lines after it would leave:
+    elsewhere the robot stays without it. So its positives are those stays alone. Counted on every stay (a
+    hundred to each exit), "stay whenever" looked right: `|| abs(goal.y) < 0.01 m` grown onto a GoAlone
+    stay line kept a robot from ever halting.
+    """
     values = vector.rule_values(policy, ex, params)
     index = {a: k for k, a in enumerate(policy.domain.actions)}
     taken = {a: np.zeros(len(ex), dtype=np.bool_) for a in policy.domain.actions}
@@ -222,10 +224,29 @@ def rule_masks(
         neg = reach & ~wanted
         if late is not None:
             neg &= ~late(index[r.source], index[r.target])
-        out.append((reach & wanted, neg))
+        pos = reach & wanted
+        if r.source == r.target:
+            pos &= _later_lines_leave(policy, values, i)
+        out.append((pos, neg))
         taken[r.source] = taken[r.source] | (reach & values[i])
     end = {a: (ex.prev == index[a]) & ~taken[a] for a in policy.domain.actions}
     return values, out, end
+
+
+def _later_lines_leave(policy: ir.Policy, values: dict[int, BoolArray], i: int) -> BoolArray:
+    """Where the first of the lines after line i (of its source) that holds goes elsewhere."""
+    source = policy.rules[i].source
+    decided = np.zeros_like(values[i])
+    leave = np.zeros_like(values[i])
+    for j in range(i + 1, len(policy.rules)):
+        r = policy.rules[j]
+        if r.source != source:
+            continue
+        fire = values[j] & ~decided
+        if r.target != source:
+            leave |= fire
+        decided |= fire
+    return leave
 
 
 __all__ = ["Extension", "Fault", "Shape", "classify", "extend", "rule_masks", "score", "with_predicate", "with_rule"]

@@ -125,3 +125,86 @@ def test_no_threshold_lands_outside_the_values_its_feature_takes() -> None:
                 assert values.min() <= params[cmp.right.name] <= values.max(), (cmp, res.text)
                 checked += 1
     assert checked
+
+
+# The demonstrator halts when a human comes near and leaves Halt, to Follow or GoAlone, once they are gone.
+HALT_EXITS = """use socnav;
+param near: m = 3.0 m;
+param far: m = 4.0 m;
+from GoAlone {
+    to Halt when norm(human_pos[0]) < near;
+}
+from Halt {
+    to Follow when norm(human_pos[0]) > far && human_pos[0].y > 0 m;
+    to GoAlone when norm(human_pos[0]) > far;
+}
+"""
+
+
+def test_a_stay_line_counts_every_demonstrated_exit_against_it() -> None:
+    """In the target itself a guard is a stay line written first: it blocks every exit where it holds, the
+    exits the policy gets wrong as much as the ones it gets right (`from Halt { to GoAlone when true; }`
+    never leaves to Follow, and a guard holding there would keep it from ever learning to)."""
+    from idipsc.analysis.lenient import LateStays
+    from idipsc.synth import guard
+
+    truth = compile_file("truth.asp", text=HALT_EXITS).policy
+    policy = compile_file("policy.asp", text=HALLWAY).policy
+    assert truth is not None and policy is not None
+    ex = label(truth, random_states(600, 5), ["GoAlone", "Halt"])
+    g = guard.groups(policy, ex, policy.default_params(), LateStays(ex, 0), "Halt", ["GoAlone", "Halt"])
+    halt = ex.domain.actions.index("Halt")
+    exits = (ex.prev == halt) & (ex.next != halt)
+    to_follow = exits & (ex.next == ex.domain.actions.index("Follow"))
+    assert to_follow.any()  # exits the policy (always to GoAlone) gets wrong …
+    np.testing.assert_array_equal(g.neg["Halt"], exits)  # … count against a stay line all the same
+    assert not (g.neg["GoAlone"] & (ex.prev == halt)).any()
+    # each source's line pays one atom's price at its own switches
+    assert g.line_price("Halt", ex) == objective.atom_price(float(ex.weight[g.served["Halt"]].sum()))
+
+
+def test_a_later_guard_goes_after_the_guards_before_it() -> None:
+    """Guards are accepted best first (held-out gain); one found later is written after them, in the text
+    and in the IR alike, so it never overrides a better one (a GoAlone guard before the door's kept a
+    robot from halting at the door)."""
+    from idipsc.synth import edit, guard
+
+    text = DOOR_TRUTH
+    comp = compile_file("policy.asp", text=text)
+    assert comp.policy is not None
+    e = edit.guard_block(comp, text, ["GoAlone", "Follow"], "GoAlone", "far_away()", after=1)
+    new_text = edit.apply(text, [e])
+    assert new_text.index("to Halt when door_wait();") < new_text.index("to GoAlone when far_away();") \
+        < new_text.index("from GoAlone {")
+    g = guard.Guard("GoAlone", ("GoAlone", "Follow"), "far_away", ir.Const(True, ir.BOOL), "true", (), 1.0, 1.0,
+                    0, False)
+    rules = guard.with_guard(comp.policy, g, "policy.asp", after=3).rules
+    assert [(r.source, r.target) for r in rules[:5]] == [("GoAlone", "Halt"), ("Follow", "Halt"), ("Halt", "Halt"),
+                                                         ("GoAlone", "GoAlone"), ("Follow", "GoAlone")]
+
+
+def test_a_stay_line_counts_only_the_stays_it_decides() -> None:
+    """A stay line's positives are the stays where the lines after it would leave: elsewhere the robot
+    stays without it, and counting those (a hundred to each exit) made "stay whenever" look right."""
+    from idipsc.synth.repair import rule_masks
+
+    text = HALLWAY.replace("from GoAlone {", "from GoAlone {\n    to GoAlone when human_pos[0].x > 0 m;", 1)
+    policy = compile_file("policy.asp", text=text).policy
+    assert policy is not None
+    ex = _demos(HALLWAY.replace("near: m = 3.0 m", "near: m = 2.0 m"), n=600)  # it follows later
+    values, masks, _ = rule_masks(policy, ex, policy.default_params())
+    stay, leave = policy.rules[0], policy.rules[1]
+    assert (stay.source, stay.target, leave.target) == ("GoAlone", "GoAlone", "Follow")
+    go_alone = ex.domain.actions.index("GoAlone")
+    stays = (ex.prev == go_alone) & (ex.next == go_alone)
+    np.testing.assert_array_equal(masks[0][0], stays & values[1])  # … where `to Follow` would fire
+    assert stays.sum() > masks[0][0].sum() > 0
+
+
+def test_a_call_of_a_fn_whose_body_is_an_or_is_not_parenthesized() -> None:
+    from idipsc.synth.repair import _wrap
+
+    body = ir.Logic("||", ir.Const(True, ir.BOOL), ir.Const(False, ir.BOOL))
+    assert _wrap("halt_first()", body) == "halt_first()"
+    assert _wrap("a || b", body) == "(a || b)" and _wrap("(a || b)", body) == "(a || b)"
+    assert _wrap("(a) || (b)", body) == "((a) || (b))"

@@ -155,7 +155,19 @@ def test_no_cut_in_the_outer_edge_of_a_feature() -> None:
     values = np.array([[0.0, 1.0, 2.0, 3.0, np.pi - 1e-6, np.pi]])
     srt = P.Presorted.of(values)
     assert srt.cut_ok[0].tolist() == [True, True, True, True, False]
-    assert not srt.inside_edges(0, np.pi - 1e-7) and srt.inside_edges(0, 1.5)
+    assert not srt.admits(0, np.pi - 1e-7) and srt.admits(0, 1.5)
+
+
+def test_no_cut_between_values_that_differ_by_rounding_noise() -> None:
+    """objective.RESOLUTION_SHARE: a sum that is 0 on some examples and -1.4e-15 on others (float noise) is
+    not split there; cuts between values a sensor tells apart are kept."""
+    values = np.array([[-2.0, -1.0, -1.4e-15, 0.0, 0.0, 1.0, 2.0]])
+    srt = P.Presorted.of(values)
+    assert srt.cut_ok[0].tolist() == [True, True, False, False, True, True]
+    assert not srt.admits(0, -7e-16) and srt.admits(0, 0.5) and srt.admits(0, -0.5)
+    pos = np.array([False, False, True, True, True, False, False])
+    fit = P.Presorted.of(values).scan(pos.astype(float), (~pos).astype(float))
+    assert fit.score[0] < 7  # -1.4e-15 and 0 cannot be told from each other, so no cut fits all seven
 
 
 def test_z3_out_of_memory_is_read_as_out_of_budget() -> None:

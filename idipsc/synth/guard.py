@@ -35,7 +35,7 @@ from idipsc.analysis.lenient import LateStays
 from idipsc.demos.examples import BoolArray, Examples, FloatArray
 from idipsc.synth import objective
 from idipsc.synth.enumerate import FeatureSet
-from idipsc.synth.predicates import SynthResult, synthesize_predicate
+from idipsc.synth.predicates import SizedSearch, SynthResult, synthesize_predicate
 from idipsc.synth.render import fresh_name
 
 MAX_ATOMS = 3  # the guard's condition: the atom count is chosen by the held-out gain, up to this
@@ -158,10 +158,16 @@ def find(
     if not folds:
         return None  # one episode: a guard overrides whole actions, and nothing could show it generalizes
 
-    def synth(train: BoolArray | None, atoms: int) -> SynthResult:
-        pos, neg = g.union(sources, train)
-        return synthesize_predicate(features, pos, neg, w, max_atoms=atoms, param_prefix=prefix,
-                                    taken_names=taken, deadline=deadline, jobs=jobs)
+    # one search per fold, read at each size in turn (predicates.SizedSearch): sizes share their stages
+    searches: dict[bytes, SizedSearch] = {}
+
+    def synth(train: BoolArray, atoms: int) -> SynthResult:
+        key = np.packbits(train).tobytes()
+        if key not in searches:
+            pos, neg = g.union(sources, train)
+            searches[key] = SizedSearch(features, pos, neg, w, param_prefix=prefix, taken_names=taken,
+                                        deadline=deadline, jobs=jobs)
+        return searches[key].best(atoms)
 
     def value(atoms: int) -> float:
         def fit(train: BoolArray) -> Callable[[BoolArray], float] | None:
@@ -174,16 +180,22 @@ def find(
 
         return objective.held_out_gain(fit, folds)
 
-    # Grow the condition while an atom more still pays on held-out episodes (each size costs a fit per fold).
-    best_value, size = value(1) - price, 1
-    for n in range(2, MAX_ATOMS + 1):
-        v = value(n) - price * n
-        if v <= best_value:
-            break
-        best_value, size = v, n
+    # Grow the condition while an atom more still pays on held-out episodes.
+    try:
+        best_value, size = value(1) - price, 1
+        for n in range(2, MAX_ATOMS + 1):
+            v = value(n) - price * n
+            if v <= best_value:
+                break
+            best_value, size = v, n
+    finally:
+        for search in searches.values():
+            search.close()
     if best_value < 0:
         return None
-    res = synth(None, size)
+    pos, neg = g.union(sources)
+    res = synthesize_predicate(features, pos, neg, w, max_atoms=size, param_prefix=prefix, taken_names=taken,
+                               deadline=deadline, jobs=jobs)
     if ir.const_bool(res.pred) is not None:
         return None
     h = _values(res, ex)

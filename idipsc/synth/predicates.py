@@ -379,48 +379,87 @@ def synthesize_predicate(features: FeatureSet, positive: np.ndarray, negative: n
     `deadline` is a `time.monotonic()` instant; past it the best predicate so far is returned with
     `timed_out` set. The result does not depend on `jobs`.
     """
-    pos = np.asarray(positive, dtype=np.bool_)
-    neg = np.asarray(negative, dtype=np.bool_) & ~pos
-    w = np.asarray(weight, dtype=np.float64)
-    s = _Search(features, pos, neg, w, deadline, jobs)
-    try:
-        return _search(s, features, pos, neg, w, max_atoms, param_prefix, taken_names)
-    finally:
-        s.close()
+    with SizedSearch(features, positive, negative, weight, param_prefix=param_prefix, taken_names=taken_names,
+                     deadline=deadline, jobs=jobs) as search:
+        return search.best(max_atoms)
 
 
-def _search(s: _Search, features: FeatureSet, pos: BoolArray, neg: BoolArray, w: FloatArray, max_atoms: int,
-            param_prefix: str, taken_names: frozenset[str]) -> SynthResult:
-    seeds = s.singles()
-    if max_atoms >= 2 and not s.out_of_time() and s.best is not None:
-        bases = [_Cand((a,), (), s.score_of(a.mask)) for a in seeds]
-        pairs = s.extend(bases)
-        pairs = [s.refine(c) for c in sorted(pairs, key=s.key)[:BEAM]]
-        for c in pairs:
-            s.offer(c)
-        if max_atoms >= 3 and not s.out_of_time():
-            triples = s.extend(sorted(pairs, key=s.key)[:BEAM])
+class SizedSearch:
+    """One predicate search run stage by stage (single atoms, pairs, triples), so that the best predicate of
+    at most 1, 2 and 3 atoms can each be read from it: `best(n)` is what `synthesize_predicate(max_atoms=n)`
+    returns, and reading 1, 2, 3 in turn runs each stage once (a size chosen on held-out folds asks for
+    every size on every fold). A context manager: it may hold worker processes."""
+
+    def __init__(self, features: FeatureSet, positive: np.ndarray, negative: np.ndarray, weight: np.ndarray, *,
+                 param_prefix: str = "p", taken_names: frozenset[str] = frozenset(),
+                 deadline: float | None = None, jobs: int = 1) -> None:
+        pos = np.asarray(positive, dtype=np.bool_)
+        neg = np.asarray(negative, dtype=np.bool_) & ~pos
+        w = np.asarray(weight, dtype=np.float64)
+        self._s = _Search(features, pos, neg, w, deadline, jobs)
+        self._full = (features, pos, neg, w, param_prefix, taken_names)
+        self._stages = 0  # stages run: 1 singles, 2 pairs, 3 triples and nested pairs
+        self._stopped = False  # out of time, or nothing to extend: later stages find nothing
+        self._seeds: list[_Atom] = []
+        self._pairs: list[_Cand] = []
+
+    def __enter__(self) -> SizedSearch:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._s.close()
+
+    def _advance(self) -> None:
+        s = self._s
+        if self._stages == 0:
+            self._seeds = s.singles()
+            self._stopped = s.out_of_time() or s.best is None
+        elif self._stages == 1:
+            bases = [_Cand((a,), (), s.score_of(a.mask)) for a in self._seeds]
+            pairs = s.extend(bases)
+            self._pairs = [s.refine(c) for c in sorted(pairs, key=s.key)[:BEAM]]
+            for c in self._pairs:
+                s.offer(c)
+            self._stopped = s.out_of_time()
+        else:
+            triples = s.extend(sorted(self._pairs, key=s.key)[:BEAM])
             for c in sorted(triples, key=s.key)[:BEAM]:
                 s.offer(s.refine(c))
-            s.nested(seeds)
-    if s.best is not None:
-        s.offer(s.polish(s.best))
-    return _result(s, features, pos, neg, w, param_prefix, taken_names)
+            s.nested(self._seeds)
+        self._stages += 1
+
+    def best(self, max_atoms: int) -> SynthResult:
+        """The best predicate of at most `max_atoms` atoms, its thresholds polished jointly by z3."""
+        s = self._s
+        while self._stages < min(max(1, max_atoms), 3) and not (self._stages and self._stopped):
+            self._advance()
+        chosen, timed_out = s.best, s.timed_out
+        if chosen is not None:
+            # polished apart from the search: a later stage must see what a search of more atoms would
+            before = s.timed_out
+            polished = s.polish(chosen)
+            timed_out, s.timed_out = s.timed_out, before
+            if s.key(polished) < s.key(chosen):
+                chosen = polished
+        return _result(s, chosen, timed_out, *self._full)
 
 
-def _result(s: _Search, features: FeatureSet, pos: BoolArray, neg: BoolArray, w: FloatArray, prefix: str,
-            taken: frozenset[str]) -> SynthResult:
+def _result(s: _Search, best: _Cand | None, timed_out: bool, features: FeatureSet, pos: BoolArray, neg: BoolArray,
+            w: FloatArray, prefix: str, taken: frozenset[str]) -> SynthResult:
     n = len(pos)
-    if s.best is None:
+    if best is None:
         truth = np.zeros(n, dtype=np.bool_)
         sat = neg.copy()
         total = float((w * (pos | neg)).sum())
         return SynthResult(ir.Const(False, ir.BOOL), (), float((w * sat).sum()) / total if total else 1.0,
-                           sat, "false", s.timed_out)
+                           sat, "false", timed_out)
     names = set(taken)
     new_params: list[ir.Param] = []
     parts: list[ir.Expr] = []
-    for a in s.best.atoms:
+    for a in best.atoms:
         if a.feature < 0:
             parts.append(features.bools[-1 - a.feature].expr)
             continue
@@ -431,15 +470,15 @@ def _result(s: _Search, features: FeatureSet, pos: BoolArray, neg: BoolArray, w:
         new_params.append(ir.Param(name, expr.type.dim, a.theta))
         parts.append(ir.Compare(a.op, expr, ir.ParamRef(name, ir.Type("num", expr.type.dim))))
     pred = parts[0]
-    for op, part in zip(s.best.logic, parts[1:], strict=True):
+    for op, part in zip(best.logic, parts[1:], strict=True):
         pred = ir.Logic(op, pred, part)
     full_truth = np.zeros(n, dtype=np.bool_)
-    full_truth[s.used] = s.best.truth()
+    full_truth[s.used] = best.truth()
     truth = full_truth
     sat = (pos & truth) | (neg & ~truth)
     total = float((w * (pos | neg)).sum())
     score = float((w * sat).sum()) / total if total else 1.0
-    return SynthResult(pred, tuple(new_params), score, sat, render(pred), s.timed_out)
+    return SynthResult(pred, tuple(new_params), score, sat, render(pred), timed_out)
 
 
-__all__ = ["SynthResult", "synthesize_predicate"]
+__all__ = ["SizedSearch", "SynthResult", "synthesize_predicate"]

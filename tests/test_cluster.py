@@ -97,6 +97,36 @@ def test_a_cluster_gives_the_bytes_of_one_process(cluster: Cluster, tmp_path: Pa
     assert alone.read_bytes() == spread.read_bytes() == local.read_bytes()
 
 
+def test_record_on_a_cluster_writes_the_bytes_of_one_process(cluster: Cluster, tmp_path: Path) -> None:
+    """Episodes are independent tasks (each its trial's scenario and generators); the policy to correct
+    travels to the workers as its emitted Python."""
+    outs = []
+    for name, extra in (("alone", ("--jobs", "1")), ("spread", ("--cluster", cluster.address))):
+        out = tmp_path / f"{name}.mcap"
+        done = subprocess.run([*IDIPSC, "record", "--oracle", "door", "--episodes", "3", "--seed", "3",
+                               "--correct", str(NICE), "-o", str(out), *extra], capture_output=True, text=True,
+                              timeout=600)
+        assert done.returncode == 0, done.stderr
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+
+
+def test_an_experiment_on_a_local_cluster_writes_the_files_of_one_process(tmp_path: Path) -> None:
+    """`experiment door --cluster local:2`: demonstrations, corrections and trials on Dask workers, the
+    learning here; every file it writes (page, JSON, policies, figure) is byte for byte that of `--jobs 1`."""
+    runs = {}
+    for name, extra in (("alone", ("--jobs", "1")), ("local", ("--cluster", "local:2"))):
+        out = tmp_path / name
+        done = subprocess.run([*IDIPSC, "experiment", "door", "--quick", "--seed", "1", "--out", str(out), *extra],
+                              capture_output=True, text=True, timeout=1800)
+        assert done.returncode == 0, done.stderr
+        # the JSON names each policy by its path, which holds the --out directory
+        runs[name] = {p.relative_to(out): p.read_bytes().replace(str(out).encode(), b"OUT")
+                      for p in sorted(out.rglob("*")) if p.is_file()}
+    assert runs["alone"].keys() == runs["local"].keys() and len(runs["alone"]) == 7
+    assert runs["alone"] == runs["local"]
+
+
 def test_a_worker_killed_mid_run_changes_nothing(cluster: Cluster, tmp_path: Path) -> None:
     alone, spread = tmp_path / "alone.json", tmp_path / "spread.json"
     _finish(_eval(alone, "--jobs", "2", trials=80))

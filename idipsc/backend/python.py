@@ -9,6 +9,7 @@ import math
 import types
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 from idipsc import ir, prims
 from idipsc.backend.claims import claims_note
@@ -356,13 +357,29 @@ def load_module(source: str, name: str) -> types.ModuleType:
     return module
 
 
-def step_function_from_file(path: str | Path) -> Callable[[str, Mapping[str, object]], str]:
+class EmittedPolicy:
+    """`step(current_name, state) -> next_name` of an .asp policy as its emitted Python source (default
+    params). Picklable: the source travels and the module is built on first use in the process that runs
+    it, so a worker process or another machine needs neither the .asp file nor the files it `use`s."""
+
+    def __init__(self, source: str, name: str) -> None:
+        self.source, self.name = source, name
+        self._step: Callable[..., Any] | None = None
+
+    def __call__(self, current: str, state: Mapping[str, object]) -> str:
+        if self._step is None:
+            self._step = load_module(self.source, self.name).step
+        return str(self._step(current, state).value)
+
+    def __getstate__(self) -> tuple[str, str]:
+        return self.source, self.name
+
+    def __setstate__(self, state: tuple[str, str]) -> None:
+        self.source, self.name = state
+        self._step = None
+
+
+def step_function_from_file(path: str | Path) -> EmittedPolicy:
     """Compile an .asp file to Python and return `step(current_name, state) -> next_name` (default params)."""
     policy, _ = load_policy(path)
-    module = load_module(emit_python(policy, name=Path(path).stem), Path(path).stem)
-    step = module.step
-
-    def step_by_name(current: str, state: Mapping[str, object]) -> str:
-        return str(step(current, state).value)
-
-    return step_by_name
+    return EmittedPolicy(emit_python(policy, name=Path(path).stem), Path(path).stem)

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 import click
 
 from idipsc.cli.base import guarded, main, open_document
+from idipsc.cli.cluster_options import cluster_option, opened
+from idipsc.cli.progress import progress_bars
 from idipsc.fileio import check_output
 from idipsc.sim.oracles import ORACLES
 from idipsc.sim.scenarios import KINDS, TIME_LIMIT, Kind
@@ -126,6 +128,9 @@ def sim(
 @click.option("--correct", "correct", type=click.Path(dir_okay=False), default=None, metavar="POLICY",
               help="let POLICY (.asp or a built-in) drive and record the demonstrator's corrections of it "
                    "(the paper's iterate step) instead of running a fixed action between interrupts")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="processes recording episodes side by side (the recording is the same for any value)")
+@cluster_option
 @guarded
 def record(
     oracle: str,
@@ -137,6 +142,8 @@ def record(
     time_limit: float,
     exact: bool,
     correct: str | None,
+    jobs: int,
+    cluster: str | None,
 ) -> None:
     """Record demonstrations the way the paper does: the robot runs its current action (or, with
     --correct, the policy's choice), the demonstrator interrupts, optionally rewinds, and picks the
@@ -151,10 +158,11 @@ def record(
     except PolicyError as exc:
         raise click.BadParameter(str(exc), param_hint="--correct") from exc
     try:
-        rec = record_demos(
-            oracle, episodes, seed, kind=scenario, humans=humans, time_limit=time_limit, noisy=not exact,
-            policy=policy,
-        )
+        with progress_bars() as bars, opened(jobs, cluster) as workers:
+            rec = record_demos(
+                oracle, episodes, seed, kind=scenario, humans=humans, time_limit=time_limit, noisy=not exact,
+                policy=policy, workers=workers, progress=bars("episodes"),
+            )
     except PolicyError as exc:  # it loaded, but answered something that is not an action
         raise click.ClickException(f"{correct}: {exc}") from exc
     ex = rec.examples

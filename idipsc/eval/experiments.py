@@ -82,7 +82,7 @@ class Context:
     quick: bool = False
     jobs: int = 1  # local processes for learning, and for trials when there are no `workers`
     seed: int = 0
-    workers: Workers | None = None  # where trials run (a Dask cluster: --cluster); the results are the same
+    workers: Workers | None = None  # where trials and recordings run (--jobs, --cluster); the same results
     progress: ProgressFactory = field(default=lambda label: None)
     note: Callable[[str], None] = field(default=lambda text: None)
     demos: dict[str, Examples] = field(default_factory=dict)
@@ -118,7 +118,7 @@ class Context:
             # Demonstration trials come from their own series, never the evaluation's (seed·1000 + offset).
             spec = learn.DemoSpec(oracle, episodes, self.seed * 1000 + offset, kind, limit)
             self.note(f"recording {episodes} {oracle} demonstrations ({kind}) …")
-            self.demos[name] = learn.record(spec, progress=self.progress(f"demos {name}"))
+            self.demos[name] = learn.record(spec, progress=self.progress(f"demos {name}"), workers=self.workers)
         return self.demos[name]
 
     # -- policies --------------------------------------------------------------------------------------
@@ -172,7 +172,7 @@ class Context:
         text, _ = learn.iterate(text, demos, spec, self.sizes.door_rounds, path=f"{name}.asp",
                                 timeout=self.sizes.learn_timeout, jobs=self.jobs,
                                 progress=lambda label: self.progress(f"{name} {label}"),
-                                note=lambda msg: self.note(f"{name}: {msg}"))
+                                note=lambda msg: self.note(f"{name}: {msg}"), workers=self.workers)
         return text
 
     # -- trials ----------------------------------------------------------------------------------------

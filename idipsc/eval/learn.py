@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 from idipsc.analysis.localize import MIN_SCORE, ROUND_MIN_SCORE, Localization, localize
 from idipsc.demos.examples import Examples, concat
+from idipsc.parallel import Workers
 from idipsc.pipeline import compile_file
 from idipsc.sim.scenarios import CONFIGURATIONS, TIME_LIMIT, Kind
 
@@ -41,16 +42,16 @@ class DemoSpec:
 
 
 def record(spec: DemoSpec, *, progress: Progress | None = None, correct: str | None = None,
-           path: str = "policy.asp") -> Examples:
+           path: str = "policy.asp", workers: Workers | None = None) -> Examples:
     """Demonstrations of a noisy oracle, recorded the paper's way by the simulator's recorder; with
     `correct` (a policy text, standing for `path`), the oracle's corrections of that policy as it drives.
 
-    One episode at a time so that a progress bar can move; each episode's scenario and flaws come from
-    its trial's own generators, so these are the examples of one `record_examples` call (episodes
-    numbered in order), except that each episode's `t` starts at 0.
+    Each episode's scenario and flaws come from its trial's own generators, so these are the examples of
+    one `record_examples` call (episodes numbered in order), except that each episode's `t` starts at 0;
+    `workers` record them side by side, with the same result.
     """
     from idipsc.eval.trials import InterpretedPolicy
-    from idipsc.sim.record import record_examples  # the recorder only when recording
+    from idipsc.sim.record import examples_from_episodes, record_episodes
 
     policy = None
     if correct is not None:
@@ -58,16 +59,10 @@ def record(spec: DemoSpec, *, progress: Progress | None = None, correct: str | N
         if comp.policy is None or not comp.ok:
             raise ValueError(f"{path}: the policy to correct does not compile")
         policy = InterpretedPolicy(comp.policy)
-    trials = spec.trials()
-    parts: list[Examples] = []
-    for i, k in enumerate(trials):
-        parts.append(
-            record_examples(spec.oracle, trials=[k], seed=spec.seed, kind=spec.kind, time_limit=spec.time_limit,
-                            policy=policy)
-        )
-        if progress:
-            progress(i + 1, len(trials))
-    return concat(parts)
+    episodes = record_episodes(spec.oracle, spec.trials(), spec.seed, kind=spec.kind, time_limit=spec.time_limit,
+                               policy=policy, workers=workers, progress=progress)
+    source = f"oracle:{spec.oracle}"
+    return concat([examples_from_episodes([e.steps], source=source)[0] for e in episodes])
 
 
 def synthesize(examples: Examples, *, timeout: float | None = None, jobs: int = 1) -> str:
@@ -118,11 +113,12 @@ def iterate(
     round_min_score: float = ROUND_MIN_SCORE,
     progress: Callable[[str], Progress | None] = lambda label: None,
     note: Callable[[str], None] = lambda text: None,
+    workers: Workers | None = None,
 ) -> tuple[str, Examples]:
     """IDIPS repair of `text` with `demos`, then the paper's iterate step `rounds` times: deploy the policy
     in `spec`'s episodes with its oracle correcting it as it drives, then repair again with every example
-    so far. Round r records the episodes of series `spec.seed + ROUND_SERIES_STRIDE·r`. Returns the last
-    policy and every example.
+    so far. Round r records the episodes of series `spec.seed + ROUND_SERIES_STRIDE·r` (on `workers`).
+    Returns the last policy and every example.
 
     First demonstrations show the task from the demonstrator's own driving and never meet the policy's own
     mistakes (say, following someone into a closed door); corrections do. Every repair may build new
@@ -135,7 +131,8 @@ def iterate(
         round_spec = DemoSpec(spec.oracle, spec.episodes, spec.seed + ROUND_SERIES_STRIDE * r, spec.kind,
                               spec.time_limit)
         note(f"round {r}: {spec.oracle} corrects the policy in {spec.episodes} episodes …")
-        gathered.append(record(round_spec, progress=progress(f"corrections {r}"), correct=text, path=path))
+        gathered.append(record(round_spec, progress=progress(f"corrections {r}"), correct=text, path=path,
+                               workers=workers))
         every = concat(gathered)
         note(f"round {r}: repairing again with {len(every)} examples …")
         text = repair_text(text, every, min_score=round_min_score, features=features, timeout=timeout,

@@ -104,14 +104,9 @@ def _shipped(spec: str) -> str | None:
 
 
 def _from_code(code: str, name: str) -> Policy:
-    from idipsc.backend.python import load_module
+    from idipsc.backend.python import EmittedPolicy
 
-    step = load_module(code, name).step
-
-    def step_by_name(current: str, state: Mapping[str, object]) -> str:
-        return str(step(current, state).value)
-
-    return step_by_name
+    return EmittedPolicy(code, name)
 
 
 def run_job(job: _Job) -> TrialResult:

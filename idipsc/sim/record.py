@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from idipsc.demos.examples import Examples
 from idipsc.domain import SOCNAV, Domain
+from idipsc.parallel import Progress, Workers
 from idipsc.sim import controllers
 from idipsc.sim.oracles import Oracle, make_oracle
 from idipsc.sim.runner import Policy, Step, checked_action
@@ -112,25 +113,65 @@ def record(
     time_limit: float = TIME_LIMIT,
     noisy: bool = True,
     policy: Policy | None = None,
+    workers: Workers | None = None,
+    progress: Progress | None = None,
 ) -> Recording:
     """Recorded episodes of a demonstrator: `episodes` of them (trials 0, 1, …) or exactly these trial
     indices; the episode of trial k uses trial k's scenario of series `seed` and its own generator.
-    With `policy`, the demonstrator corrects that policy as it drives (see `record_episode`).
+    With `policy`, the demonstrator corrects that policy as it drives (see `record_episode`). Episodes
+    are independent tasks: `workers` (and `policy`, which then travels to them) give the same recording.
 
     The door demonstrators default to the door scenario, the others to the hallway.
     """
-    oracle = make_oracle(oracle_name, noisy=noisy)
-    if kind is None:
-        kind = "door" if oracle_name.endswith("door") else "hallway"
     trials = range(episodes) if isinstance(episodes, int) else episodes
-    eps: list[Episode] = []
-    for k in trials:
-        scenario = trial_scenario(kind, seed, k, humans, time_limit=time_limit)
-        eps.append(record_episode(oracle, scenario, trial_rng(seed, k, 2), policy=policy))
+    eps = record_episodes(oracle_name, trials, seed, kind=kind, humans=humans, time_limit=time_limit, noisy=noisy,
+                          policy=policy, workers=workers, progress=progress)
     examples, offsets = examples_from_episodes(
         [e.steps for e in eps], source=f"oracle:{oracle_name}", domain=SOCNAV
     )
     return Recording(oracle_name, tuple(eps), examples, offsets)
+
+
+def record_episodes(
+    oracle_name: str,
+    trials: Sequence[int],
+    seed: int,
+    *,
+    kind: Kind | None = None,
+    humans: int | None = None,
+    time_limit: float = TIME_LIMIT,
+    noisy: bool = True,
+    policy: Policy | None = None,
+    workers: Workers | None = None,
+    progress: Progress | None = None,
+) -> list[Episode]:
+    """The episodes of `record` for these trial indices, in their order, recorded by `workers`."""
+    if kind is None:
+        kind = "door" if oracle_name.endswith("door") else "hallway"
+    tasks = [_EpisodeTask(oracle_name, noisy, kind, seed, k, humans, time_limit, policy) for k in trials]
+    return (workers or Workers()).map(_record_task, tasks, progress)
+
+
+@dataclass(frozen=True, slots=True)
+class _EpisodeTask:
+    """One episode to record: everything it depends on (its trial's scenario and generator, the oracle)."""
+
+    oracle: str
+    noisy: bool
+    kind: Kind
+    seed: int
+    trial: int
+    humans: int | None
+    time_limit: float
+    policy: Policy | None
+
+
+def _record_task(task: _EpisodeTask) -> Episode:
+    """Module-level so worker processes can run it. A fresh oracle each episode: its flaws come from the
+    episode's own generator, so one oracle for every episode would record the same."""
+    scenario = trial_scenario(task.kind, task.seed, task.trial, task.humans, time_limit=task.time_limit)
+    return record_episode(make_oracle(task.oracle, noisy=task.noisy), scenario, trial_rng(task.seed, task.trial, 2),
+                          policy=task.policy)
 
 
 def record_examples(

@@ -130,6 +130,19 @@ def test_same_seed_same_bytes_other_seed_other_bytes() -> None:
     assert a != file_bytes(12)
 
 
+def test_episodes_recorded_by_worker_processes_are_the_same_episodes(tmp_path: Path) -> None:
+    """Each episode is a task of its own (its trial's scenario and generators): local processes record the
+    same file, the policy being corrected travelling to them as its emitted Python."""
+    from idipsc.backend.python import step_function_from_file
+    from idipsc.parallel import Processes
+
+    nice = step_function_from_file(Path(__file__).resolve().parents[2] / "examples" / "nice.asp")
+    one = record("door", 3, seed=5, policy=nice)
+    with Processes(2, method="fork") as workers:
+        two = record("door", 3, seed=5, policy=nice, workers=workers)
+    assert mcap_bytes(one.examples) == mcap_bytes(two.examples) and one.offsets == two.offsets
+
+
 def test_correcting_a_policy_labels_where_it_goes_wrong_and_vetoes_its_bad_switches() -> None:
     """GoAlone everywhere, corrected by the door demonstrator: one interrupt to Halt before the door,
     then every step the policy wants to drive on while the door is closed is a vetoed switch, labelled

@@ -94,3 +94,22 @@ def test_examples_in_neither_set_are_ignored(data) -> None:
     res = synthesize_predicate(fs, truth & keep, ~truth & keep, train.weight)
     assert res.score == 1.0
     assert not res.satisfied[~keep].any()
+
+
+@pytest.mark.parametrize("shape", ["conjunction", "atom or conjunction"])
+def test_one_search_read_at_each_size_is_a_search_of_that_size(data, shape: str) -> None:
+    """SizedSearch.best(n), read for n = 1, 2, 3 in turn, gives synthesize_predicate(max_atoms=n): the
+    guard's held-out choice of size reads every size from one search per fold. Few examples, so z3's
+    joint polish runs too."""
+    from idipsc.synth.predicates import SizedSearch
+
+    train, _, _ = data
+    small = train.subset(np.arange(250))
+    fs = build_features(small, depth=2)
+    truth = _truths(small)[shape] ^ (np.random.default_rng(3).random(len(small)) < 0.05)
+    with SizedSearch(fs, truth, ~truth, small.weight) as search:
+        read = [search.best(n) for n in (1, 2, 3)]
+    for n, res in zip((1, 2, 3), read, strict=True):
+        alone = synthesize_predicate(fs, truth, ~truth, small.weight, max_atoms=n)
+        assert (res.text, [p.default for p in res.params], res.score) == \
+            (alone.text, [p.default for p in alone.params], alone.score), n

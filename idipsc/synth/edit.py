@@ -161,12 +161,20 @@ def new_rule(
             indent = indent if indent.strip() == "" else "    "
             pos = _line_end(text, last.span.end_pos)
             lead = "" if text[pos - 1 : pos] == "\n" else "\n"
-            head = f"{indent}to {target} when "
+            head = f"{indent}to {_aligned(block, target)} when "
             return Edit(pos, pos, f"{lead}{head}{wrap_condition(pred, len(head))};\n", order=order)
     lead = "" if text.endswith("\n") or not text else "\n"
     head = f"    to {target} when "
     body = f"{head}{wrap_condition(pred, len(head))};"
     return Edit(len(text), len(text), f"{lead}\nfrom {source} {{\n{body}\n}}\n", order=order)
+
+
+def _aligned(block: ast.FromBlock, target: str) -> str:
+    """The target name padded as the block's lines pad theirs (`idipsc fmt` lines up every `when` of a
+    block), when they all do alike and the name fits; else as it is."""
+    offsets = {r.pred.span.start_pos - r.span.start_pos for r in block.rules}
+    width = offsets.pop() - len("to  when ") if len(offsets) == 1 else 0
+    return target.ljust(width)
 
 
 def apply(text: str, edits: Sequence[Edit]) -> str:

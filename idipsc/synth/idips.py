@@ -20,7 +20,7 @@ from idipsc.analysis.size import MAX_COLUMNS
 from idipsc.demos.examples import Examples, concat
 from idipsc.diagnostics import ProgramError, error
 from idipsc.pipeline import Compilation, compile_file
-from idipsc.printer import wrap_condition
+from idipsc.printer import format_text, wrap_condition
 from idipsc.span import NOWHERE
 from idipsc.synth import edit, guard, objective, render, srtr
 from idipsc.synth.enumerate import FeatureSet, FeatureSpec, build_features
@@ -634,12 +634,9 @@ def _fitted(pred: str, column: int, tail: int = 1) -> str:
 
 
 def _fn_line(name: str, body: str) -> str:
-    """`fn NAME() -> bool = BODY;`, its body on the next lines (indented 4, as `fmt` does) when too long."""
-    head = f"fn {name}() -> bool = "
-    one = wrap_condition(body, len(head))
-    if "\n" not in one and len(head) + len(one) + 1 <= MAX_COLUMNS:
-        return f"{head}{one};"
-    return f"{head.rstrip()}\n    {wrap_condition(body, 4)};"
+    """`fn NAME() -> bool = BODY;` as `idipsc fmt` writes it (the formatter itself lays it out: a long body
+    on its own lines, indented 4, its `&&`/`||` leading the next)."""
+    return format_text(f"fn {name}() -> bool = {body};").rstrip("\n")
 
 
 def _num(x: float | None) -> float:

@@ -13,6 +13,7 @@ from idipsc.analysis import vector
 from idipsc.analysis.size import size_of
 from idipsc.demos.examples import Examples
 from idipsc.pipeline import compile_file
+from idipsc.printer import format_text
 from idipsc.synth import objective
 from idipsc.synth.idips import Options, repair
 
@@ -59,6 +60,7 @@ def test_a_door_that_overrides_every_action_is_one_guard() -> None:
     assert added.comparisons <= 2 and added.params <= 2, res.text
     assert compile_file("policy.asp", text=res.text).ok
     assert res.after.satisfaction > 0.99
+    assert format_text(res.text) == res.text  # a formatted file stays formatted
 
 
 def test_a_policy_the_demonstrations_agree_with_is_not_changed() -> None:

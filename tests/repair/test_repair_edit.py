@@ -103,3 +103,17 @@ def test_an_extended_line_leaves_room_for_its_trailing_comment() -> None:
     out = line[:start] + _fitted(pred, start, tail) + line[end:]
     assert max(len(x) for x in out.splitlines()) <= 100, out
     assert out.rstrip().endswith("_dot;   // too close behind: let the gap open")
+
+
+def test_a_new_line_in_an_aligned_block_lines_up_its_when() -> None:
+    """`idipsc fmt` lines up every `when` of a block: a line repair adds to such a block does too, so a
+    formatted file stays formatted (and the lines already there stay as they are)."""
+    from idipsc.printer import format_text
+
+    text = format_text("use socnav;\nparam d: m = 1 m;\nfrom GoAlone {\n    to Halt when norm(door_pos) < d;\n"
+                       "    to Follow when door_open;\n}\n")
+    assert "    to Halt   when norm(door_pos) < d;" in text
+    comp = _comp(text)
+    out = edit.apply(text, [edit.new_rule(comp, text, comp.policy, "GoAlone", "Pass", "!door_open")])
+    assert "    to Pass   when !door_open;" in out and format_text(out) == out
+    assert out.startswith(text.rsplit("}", 1)[0])  # every line before it byte for byte

@@ -17,8 +17,7 @@ holds, no line can take the robot out of Halt. So its negatives are every demons
 target, whether the policy got that exit right or not: where G holds there, the robot cannot leave as the
 demonstrator did, by any line, now or after any later repair. Counting only the exits the policy had right
 let a condition that holds nearly everywhere (`goal.y > -0.05 m`) pay with the stays of a wait, and left a
-robot halted for good in the hallway. Each source's line must also pay for itself at that source's
-switches (`line_price`), not ride on another source's gain.
+robot halted for good in the hallway.
 """
 
 from __future__ import annotations
@@ -64,14 +63,7 @@ class _Groups:
 
     pos: dict[str, BoolArray]
     neg: dict[str, BoolArray]
-    served: dict[str, BoolArray]  # per source: the switch examples its line serves (into or out of the target)
-    switches: float  # weight of the switch examples the guard serves, over every source
-
-    def line_price(self, source: str, ex: Examples, mask: BoolArray | None = None) -> float:
-        """What the guard's line in `source` must gain there: one atom's price at that source's switches
-        (each line is one more decision a reader must follow, as an atom is)."""
-        served = self.served[source] if mask is None else self.served[source] & mask
-        return objective.atom_price(float(ex.weight[served].sum()))
+    switches: float  # weight of the switch examples the guard serves: into the target, or out of it
 
     def union(self, sources: Sequence[str], mask: BoolArray | None = None) -> tuple[BoolArray, BoolArray]:
         pos = np.logical_or.reduce([self.pos[s] for s in sources])
@@ -98,10 +90,9 @@ def groups(policy: ir.Policy, ex: Examples, params: dict[str, float], late: Late
         pos[s] = right & ~agrees
         # in the target itself, every demonstrated exit: the stay line would block it
         neg[s] = here & ~right & (agrees | (k == t))
-    switch = (ex.next != ex.prev) & ((ex.next == t) | (ex.prev == t))
-    served = {s: switch & (ex.prev == actions.index(s)) for s in sources}
-    every = np.logical_or.reduce(list(served.values()))
-    return _Groups(pos, neg, served, float(ex.weight[every].sum()))
+    served = np.isin(ex.prev, [actions.index(s) for s in sources]) & (ex.next != ex.prev)
+    served &= (ex.next == t) | (ex.prev == t)
+    return _Groups(pos, neg, float(ex.weight[served].sum()))
 
 
 def _net(h: BoolArray, pos: BoolArray, neg: BoolArray, w: FloatArray) -> float:
@@ -143,8 +134,7 @@ def find(
     """The guard to `target` over `sources` that pays for its atoms on held-out episodes, or None.
 
     Its size is chosen by the held-out gain less the atoms' price (objective.py), then its condition is
-    fitted on every example, and each source keeps the guard only where its line pays for itself there
-    (`line_price`). With a single
+    fitted on every example, and each source keeps the guard only where it gains there. With a single
     episode there is nothing to hold out, and no guard is proposed.
     """
     g = groups(policy, ex, params, late, target, sources)
@@ -175,7 +165,7 @@ def find(
             if ir.const_bool(res.pred) is not None:
                 return None
             h = _values(res, ex)
-            kept = [s for s in sources if _net(h & train, g.pos[s], g.neg[s], w) >= g.line_price(s, ex, train)]
+            kept = [s for s in sources if _net(h & train, g.pos[s], g.neg[s], w) > 0]
             return lambda test: sum(_net(h & test, g.pos[s], g.neg[s], w) for s in kept)
 
         return objective.held_out_gain(fit, folds)
@@ -199,7 +189,7 @@ def find(
     if ir.const_bool(res.pred) is not None:
         return None
     h = _values(res, ex)
-    kept = tuple(s for s in sources if _net(h, g.pos[s], g.neg[s], w) >= g.line_price(s, ex))
+    kept = tuple(s for s in sources if _net(h, g.pos[s], g.neg[s], w) >= objective.MIN_ATOM_PRICE)
     gain = sum(_net(h, g.pos[s], g.neg[s], w) for s in kept)
     atoms = ir.atom_count(res.pred)
     if len(kept) < 2 or not objective.pays(gain, atoms, g.switches):

@@ -161,8 +161,6 @@ def test_a_stay_line_counts_every_demonstrated_exit_against_it() -> None:
     assert to_follow.any()  # exits the policy (always to GoAlone) gets wrong …
     np.testing.assert_array_equal(g.neg["Halt"], exits)  # … count against a stay line all the same
     assert not (g.neg["GoAlone"] & (ex.prev == halt)).any()
-    # each source's line pays one atom's price at its own switches
-    assert g.line_price("Halt", ex) == objective.atom_price(float(ex.weight[g.served["Halt"]].sum()))
 
 
 def test_a_later_guard_goes_after_the_guards_before_it() -> None:

@@ -47,7 +47,7 @@ def test_repair_writes_a_checked_policy_and_reports(files: dict[str, Path]) -> N
     assert "GoAlone → Halt: new → 1.000" in stdout
     assert "new_rule GoAlone → Halt" in stdout and "now right: #" in stdout
     assert "kept demonstrations:" in stdout
-    assert "\n+    to Halt when !door_open" in stdout  # the unified diff
+    assert "\n+    to Halt   when !door_open" in stdout  # the unified diff
     code2, stdout2, _ = _run(
         str(files["broken"]), str(files["demos"]), "-o", str(out), "--keep", str(files["keep"]), "--explain"
     )
@@ -88,7 +88,7 @@ def test_keep_holes_output_is_a_sketch(files: dict[str, Path]) -> None:
     code, _, _ = _run(str(files["broken"]), str(files["demos"]), "-o", str(out), "--keep-holes")
     assert code == 0
     text = out.read_text()
-    assert "    to Halt when ??;\n" in text and "param go_alone_halt" not in text
+    assert "    to Halt   when ??;\n" in text and "param go_alone_halt" not in text  # its `when` lined up
     assert compile_file(out, text=text).ok
 
 

@@ -82,8 +82,9 @@ def test_a_missing_line_is_added_after_the_sources_last_line() -> None:
     assert [(c.kind, c.source, c.target) for c in res.changes] == [("new_rule", "GoAlone", "Halt")]
     gone, added = _changed_lines(broken, res.text)
     assert gone == []
-    assert len(added) == 2 and added[0].startswith("param go_alone_halt_") and "to Halt when !door_open" in added[1]
-    assert res.text.index("to Halt when") > res.text.index("to Follow when")  # appended, not reordered
+    # the new line lines up its `when` with the block's, as `idipsc fmt` does
+    assert len(added) == 2 and added[0].startswith("param go_alone_halt_") and "to Halt   when !door_open" in added[1]
+    assert res.text.index("to Halt   when") > res.text.index("to Follow when")  # appended, not reordered
     _checks(res)
 
 

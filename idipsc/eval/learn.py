@@ -51,7 +51,8 @@ def record(spec: DemoSpec, *, progress: Progress | None = None, correct: str | N
     `workers` record them side by side, with the same result.
     """
     from idipsc.eval.trials import InterpretedPolicy
-    from idipsc.sim.record import examples_from_episodes, record_episodes
+    from idipsc.sim.record import examples_from_episodes
+    from idipsc.sim.record import record as record_demos
 
     policy = None
     if correct is not None:
@@ -59,10 +60,10 @@ def record(spec: DemoSpec, *, progress: Progress | None = None, correct: str | N
         if comp.policy is None or not comp.ok:
             raise ValueError(f"{path}: the policy to correct does not compile")
         policy = InterpretedPolicy(comp.policy)
-    episodes = record_episodes(spec.oracle, spec.trials(), spec.seed, kind=spec.kind, time_limit=spec.time_limit,
-                               policy=policy, workers=workers, progress=progress)
+    rec = record_demos(spec.oracle, spec.trials(), spec.seed, kind=spec.kind, time_limit=spec.time_limit,
+                       policy=policy, workers=workers, progress=progress)
     source = f"oracle:{spec.oracle}"
-    return concat([examples_from_episodes([e.steps], source=source)[0] for e in episodes])
+    return concat([examples_from_episodes([e.steps], source=source)[0] for e in rec.episodes])
 
 
 def synthesize(examples: Examples, *, timeout: float | None = None, jobs: int = 1) -> str:

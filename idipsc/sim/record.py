@@ -123,33 +123,15 @@ def record(
 
     The door demonstrators default to the door scenario, the others to the hallway.
     """
+    if kind is None:
+        kind = "door" if oracle_name.endswith("door") else "hallway"
     trials = range(episodes) if isinstance(episodes, int) else episodes
-    eps = record_episodes(oracle_name, trials, seed, kind=kind, humans=humans, time_limit=time_limit, noisy=noisy,
-                          policy=policy, workers=workers, progress=progress)
+    tasks = [_EpisodeTask(oracle_name, noisy, kind, seed, k, humans, time_limit, policy) for k in trials]
+    eps = (workers or Workers()).map(_record_task, tasks, progress)
     examples, offsets = examples_from_episodes(
         [e.steps for e in eps], source=f"oracle:{oracle_name}", domain=SOCNAV
     )
     return Recording(oracle_name, tuple(eps), examples, offsets)
-
-
-def record_episodes(
-    oracle_name: str,
-    trials: Sequence[int],
-    seed: int,
-    *,
-    kind: Kind | None = None,
-    humans: int | None = None,
-    time_limit: float = TIME_LIMIT,
-    noisy: bool = True,
-    policy: Policy | None = None,
-    workers: Workers | None = None,
-    progress: Progress | None = None,
-) -> list[Episode]:
-    """The episodes of `record` for these trial indices, in their order, recorded by `workers`."""
-    if kind is None:
-        kind = "door" if oracle_name.endswith("door") else "hallway"
-    tasks = [_EpisodeTask(oracle_name, noisy, kind, seed, k, humans, time_limit, policy) for k in trials]
-    return (workers or Workers()).map(_record_task, tasks, progress)
 
 
 @dataclass(frozen=True, slots=True)

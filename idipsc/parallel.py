@@ -39,6 +39,10 @@ class Workers:
 
     description = "this process"
 
+    def alive(self) -> int:
+        """How many workers are running tasks now."""
+        return 1
+
     def map(self, fn: Callable[[T], R], tasks: Sequence[T], progress: Progress | None = None) -> list[R]:
         out: list[R] = []
         for i, task in enumerate(tasks):
@@ -64,6 +68,9 @@ class Processes(Workers):
     def __init__(self, jobs: int, method: Literal["spawn", "fork"] = "spawn") -> None:
         self.jobs, self.method = jobs, method
         self.description = f"{jobs} local processes"
+
+    def alive(self) -> int:
+        return self.jobs
 
     def map(self, fn: Callable[[T], R], tasks: Sequence[T], progress: Progress | None = None) -> list[R]:
         if self.jobs <= 1 or len(tasks) <= 1:

@@ -157,3 +157,18 @@ def test_an_unreachable_scheduler_is_exit_2_naming_it(tmp_path: Path) -> None:
     assert done.returncode == 2, done.stderr
     assert "tcp://127.0.0.1:9" in done.stderr and "Traceback" not in done.stderr
     assert time.monotonic() - began < 10
+
+
+def test_progress_counts_the_workers_of_a_cluster_as_they_die(cluster: Cluster) -> None:
+    from idipsc.cli.progress import ALIVE_REFRESH_S, _alive_counter
+    from idipsc.parallel import Dask
+
+    with Dask(cluster.address) as w:
+        alive = _alive_counter(w)
+        assert alive() == 2
+        cluster.workers[0].send_signal(signal.SIGKILL)
+        cluster.workers[0].wait(timeout=20)
+        began = time.monotonic()
+        while alive() != 1 and time.monotonic() - began < 30:
+            time.sleep(ALIVE_REFRESH_S)
+        assert alive() == 1

@@ -78,7 +78,7 @@ def eval_cmd(
     entries = [tr.parse_entry(p) for p in policies]
     plan = tr.Plan(kind="door" if scenario == "door" else "hallway", seed=seed, trials=trials, humans=humans)
     try:
-        with progress_bars() as bars, opened(jobs, cluster) as workers:
+        with opened(jobs, cluster) as workers, progress_bars(workers) as bars:
             ev = tr.evaluate(entries, plan, workers=workers, progress=bars("trials"))
     except (PolicyError, ValueError) as exc:
         raise click.UsageError(str(exc)) from exc
@@ -121,7 +121,7 @@ def experiment_cmd(name: str, out: str, quick: bool, jobs: int, cluster: str | N
     from idipsc.eval import experiments
     from idipsc.eval.report import Check
 
-    with progress_bars() as bars, opened(jobs, cluster) as workers:
+    with opened(jobs, cluster) as workers, progress_bars(workers) as bars:
         ctx = experiments.Context(
             Path(out),
             quick=quick,

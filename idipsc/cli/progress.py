@@ -3,16 +3,43 @@
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
+
+from idipsc.parallel import Workers
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 Progress = Callable[[int, int], None]
 
+ALIVE_REFRESH_S = 1.0  # how often a bar asks the scheduler how many workers it has (a round trip each time)
+
+
+def _alive_counter(workers: Workers) -> Callable[[], int]:
+    """workers.alive(), asked at most once per ALIVE_REFRESH_S: a bar updates once per task."""
+    last: list[float] = []
+    count = [0]
+
+    def alive() -> int:
+        now = time.monotonic()
+        if not last or now - last[0] >= ALIVE_REFRESH_S:
+            count[0] = workers.alive()
+            last[:] = [now]
+        return count[0]
+
+    return alive
+
 
 @contextmanager
-def progress_bars() -> Iterator[Callable[[str], Progress | None]]:
-    """A factory of progress callbacks: rich bars on a terminal, nothing otherwise (logs stay clean)."""
-    if not sys.stderr.isatty():
+def progress_bars(workers: Workers | None = None, console: Console | None = None
+                  ) -> Iterator[Callable[[str], Progress | None]]:
+    """A factory of progress callbacks: rich bars on a terminal (or `console`), nothing otherwise (logs stay
+    clean). Each bar shows tasks done / total and, with `workers`, how many workers are alive: a cluster
+    that loses workers mid-run slows down, and the bar says why."""
+    if console is None and not sys.stderr.isatty():
         yield lambda label: None
         return
     from rich.console import Console
@@ -23,17 +50,19 @@ def progress_bars() -> Iterator[Callable[[str], Progress | None]]:
         BarColumn(),
         MofNCompleteColumn(),
         TimeRemainingColumn(),
-        console=Console(stderr=True),
+        console=console or Console(stderr=True),
         transient=False,
     )
+    alive = None if workers is None else _alive_counter(workers)
 
     def factory(label: str) -> Callable[[int, int], None]:
         task: list[TaskID] = []
 
         def update(done: int, total: int) -> None:
+            text = label if alive is None else f"{label} ({alive()} workers alive)"
             if not task:
-                task.append(bars.add_task(label, total=total))
-            bars.update(task[0], completed=done, total=total)
+                task.append(bars.add_task(text, total=total))
+            bars.update(task[0], completed=done, total=total, description=text)
 
         return update
 
@@ -41,4 +70,4 @@ def progress_bars() -> Iterator[Callable[[str], Progress | None]]:
         yield factory
 
 
-__all__ = ["Progress", "progress_bars"]
+__all__ = ["ALIVE_REFRESH_S", "Progress", "progress_bars"]

@@ -158,7 +158,7 @@ def record(
     except PolicyError as exc:
         raise click.BadParameter(str(exc), param_hint="--correct") from exc
     try:
-        with progress_bars() as bars, opened(jobs, cluster) as workers:
+        with opened(jobs, cluster) as workers, progress_bars(workers) as bars:
             rec = record_demos(
                 oracle, episodes, seed, kind=scenario, humans=humans, time_limit=time_limit, noisy=not exact,
                 policy=policy, workers=workers, progress=bars("episodes"),

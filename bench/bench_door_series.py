@@ -23,7 +23,8 @@ from collections import Counter
 from pathlib import Path
 
 from idipsc.analysis.localize import ROUND_MIN_SCORE
-from idipsc.eval import experiments, learn
+from idipsc.analysis.size import size_of
+from idipsc.eval import experiments, learn, stats
 from idipsc.eval.trials import Entry, evaluate
 from idipsc.parallel import workers
 from idipsc.sim.metrics import TrialResult
@@ -42,6 +43,15 @@ def failure_kinds(results: list[TrialResult]) -> str:
         kinds["people" if r.human_collisions else "wall" if r.wall_collisions else
               "door" if r.door_collisions else "timeout"] += 1
     return ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) or "none"
+
+
+def interval(xs: list[float]) -> str:
+    """Mean, worst and the 95% t-interval of the mean of per-series rates (percent)."""
+    est = stats.mean_ci(xs, level=0.95)
+    if len(xs) < 2:
+        return f"mean {est.mean:.1f}, worst {min(xs):.1f} (one series: no interval)"
+    lo, hi = max(0.0, est.low), min(100.0, est.high)  # a success rate's interval stays within 0–100%
+    return f"mean {est.mean:.1f} [95% CI {lo:.1f}, {hi:.1f}], worst {min(xs):.1f}, best {max(xs):.1f}"
 
 
 def base_policies(base: Path | None, jobs: int) -> dict[str, str]:
@@ -98,8 +108,12 @@ def main() -> None:
               f"failures: {failure_kinds(res)}")
     for name, oracle, offset in PIPELINES:
         rates = [100 * ev.summary(f"{name} + {oracle} series {s + offset}")["success"].mean for s in args.series]
-        print(f"{name} repaired by {oracle}: mean {statistics.mean(rates):.1f}%, min {min(rates):.1f}%, "
-              f"max {max(rates):.1f}% over {len(rates)} series")
+        print(f"{name} repaired by {oracle}, door success over {len(rates)} series: {interval(rates)}")
+        for s in args.series:
+            added = size_of((work / f"{name}_s{s + offset}.asp").read_text(encoding="utf-8")).minus(
+                size_of(bases[name]))
+            print(f"  series {s + offset}: added {added.comparisons} comparisons, {added.params} params, "
+                  f"widest line {added.widest}")
     print(f"repair: {statistics.mean(seconds):.0f} s per door policy (wall, jobs {args.jobs}); policies in {work}")
 
 

@@ -18,36 +18,16 @@ Series 100–199 are for choosing numbers; 200–219 are the held-out range resu
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from bench_door_series import failure_kinds
+from bench_door_series import failure_kinds, interval
 
 from idipsc.analysis.size import size_of
 from idipsc.eval import learn
 from idipsc.eval.trials import Entry, Plan, evaluate
-
-# Two-sided 95% Student t quantiles by degrees of freedom (then the normal's 1.96).
-_T95 = {1: 12.71, 2: 4.30, 3: 3.18, 4: 2.78, 5: 2.57, 6: 2.45, 7: 2.36, 8: 2.31, 9: 2.26, 10: 2.23, 12: 2.18,
-        15: 2.13, 19: 2.09, 24: 2.06, 29: 2.05}
-
-
-def t95(df: int) -> float:
-    keys = [k for k in sorted(_T95) if k <= df]
-    return _T95[keys[-1]] if keys and df <= 29 else 1.96
-
-
-def interval(xs: list[float]) -> str:
-    """Mean, worst and the 95% t-interval of the mean."""
-    m = statistics.mean(xs)
-    if len(xs) < 2:
-        return f"mean {m:.1f}, worst {min(xs):.1f} (one series: no interval)"
-    half = t95(len(xs) - 1) * statistics.stdev(xs) / math.sqrt(len(xs))
-    lo, hi = max(0.0, m - half), min(100.0, m + half)  # a success rate's interval stays within 0–100%
-    return f"mean {m:.1f} [95% CI {lo:.1f}, {hi:.1f}], worst {min(xs):.1f}, best {max(xs):.1f}"
 
 
 def main() -> None:

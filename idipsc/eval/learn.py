@@ -91,12 +91,15 @@ def repair_text(
     timeout: float | None = None,
     jobs: int = 1,
     path: str = "policy.asp",
+    origin: str | None = None,
 ) -> str:
     """IDIPS repair (`params_only`: SRTR, parameters only) of a policy text; the best text found. As
-    `idipsc repair` with `--min-score` and `--features`."""
+    `idipsc repair` with `--min-score` and `--features`; `origin` is the policy earlier repairs started
+    from, whose conditions are kept (Options.origin)."""
     from idipsc.synth.idips import Options, repair  # z3 and the synthesizer only when learning
 
-    opts = Options(min_score=min_score, params_only=params_only, timeout=timeout, jobs=jobs, features=features)
+    opts = Options(min_score=min_score, params_only=params_only, timeout=timeout, jobs=jobs, features=features,
+                   origin=origin)
     res = repair(path, text, examples, None, opts)
     return res.text
 
@@ -126,6 +129,7 @@ def iterate(
     conditions from `features` only. The first repair holds a line to MIN_SCORE, the rounds' repairs to
     `round_min_score`: their examples are partly the policy's own driving (localize.ROUND_MIN_SCORE).
     """
+    base = text  # each round may drop what earlier rounds added, never what the base policy says
     text = repair_text(text, demos, features=features, timeout=timeout, jobs=jobs, path=path)
     gathered, every = [demos], demos
     for r in range(1, rounds + 1):
@@ -137,7 +141,7 @@ def iterate(
         every = concat(gathered)
         note(f"round {r}: repairing again with {len(every)} examples …")
         text = repair_text(text, every, min_score=round_min_score, features=features, timeout=timeout,
-                           jobs=jobs, path=path)
+                           jobs=jobs, path=path, origin=base)
     return text, every
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from idipsc import ast, ir
@@ -74,6 +74,24 @@ def param_default(comp: Compilation, name: str, number: str) -> Edit:
                 return Edit(start, k, number + src[end:stop] + " " * pad)
             return Edit(start, end, number)
     raise EditError(f"param {name!r} is not declared in {comp.path}")
+
+
+def rule_predicate(comp: Compilation, rule: ir.Rule) -> ast.Expr:
+    """The surface AST of a rule's predicate as written (its `fn` calls not inlined, its parentheses kept)."""
+    for d in _root(comp).decls:
+        if isinstance(d, ast.FromBlock):
+            for r in d.rules:
+                if r.pred.span.file == rule.pred_span.file and r.pred.span.start_pos == rule.pred_span.start_pos:
+                    return r.pred
+    raise EditError(f"no predicate at {rule.pred_span.file}:{rule.pred_span.line}")
+
+
+def drop_params(comp: Compilation, text: str, names: Iterable[str]) -> list[Edit]:
+    """Remove the declaration lines of these params of the file (their whole lines, one param each)."""
+    wanted = set(names)
+    return [Edit(_line_start(text, d.span.start_pos), _line_end(text, d.span.end_pos), "")
+            for d in _root(comp).decls
+            if isinstance(d, ast.ParamDecl) and d.name.name in wanted and d.span.file == comp.path]
 
 
 def literal_unit(comp: Compilation, name: str) -> str | None:
@@ -227,6 +245,7 @@ __all__ = [
     "Edit",
     "EditError",
     "apply",
+    "drop_params",
     "guard_block",
     "literal_unit",
     "new_fn",
@@ -235,5 +254,6 @@ __all__ = [
     "param_default",
     "replace_predicate",
     "resketch",
+    "rule_predicate",
     "unified_diff",
 ]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Literal
 
@@ -19,10 +19,11 @@ from idipsc.analysis.localize import MIN_SCORE, Localization, localize
 from idipsc.analysis.size import MAX_COLUMNS
 from idipsc.demos.examples import Examples, concat
 from idipsc.diagnostics import ProgramError, error
+from idipsc.parse import parse_module
 from idipsc.pipeline import Compilation, compile_file
-from idipsc.printer import format_text, wrap_condition
+from idipsc.printer import format_text, print_expr, wrap_condition
 from idipsc.span import NOWHERE
-from idipsc.synth import edit, guard, objective, render, srtr
+from idipsc.synth import edit, guard, objective, render, simplify, srtr
 from idipsc.synth.enumerate import FeatureSet, FeatureSpec, build_features
 from idipsc.synth.partial import NotLinear, params_of, partial_eval
 from idipsc.synth.predicates import synthesize_predicate
@@ -30,7 +31,7 @@ from idipsc.synth.repair import Extension, extend, rule_masks, with_predicate, w
 from idipsc.unitexpr import unit_from_text
 
 BoolArray = npt.NDArray[np.bool_]
-ChangeKind = Literal["params", "extend", "new_rule", "guard"]
+ChangeKind = Literal["params", "extend", "new_rule", "guard", "simplify"]
 
 @dataclass(frozen=True)
 class Options:
@@ -48,6 +49,9 @@ class Options:
     leniency: int = REPAIR_LENIENCY  # steps before a demonstrated switch whose stays are not held against it
     features: FeatureSpec | None = None
     seed: int = 0
+    # the policy text the repairs started from (learn.iterate: the base before its rounds; default: the
+    # input): its atoms are kept; those repairs added since may be dropped when they no longer pay (simplify.py)
+    origin: str | None = None
 
 
 @dataclass(frozen=True)
@@ -176,6 +180,8 @@ class _Run:
             diags = [d for d in compile_file(path, text=text).diagnostics if d.is_error]
             raise ProgramError(diags or [error("syntax", f"{path}: no program", None)])
         self.state = state
+        # the conditions a drop never removes: those of the policy the repairs started from
+        self.protected = simplify.module_atoms(parse_module(text if opts.origin is None else opts.origin, path))
         # The properties the file starts with proved: no change may break one (a violated one may be what
         # the demonstrations repair, so only proved ones bind). z3 is loaded only for files with properties.
         self.proved: list[ir.Property] = []
@@ -310,7 +316,11 @@ class _Run:
         if compiled is None:
             self.notes.append("an edit did not type-check and was dropped (this is a bug in idipsc)")
             return False
-        if not self._better(compiled, cands[-1].key if cands[-1].kind in ("params", "extend") else None):
+        c = cands[-1]
+        # a simplification may lose examples, up to the price of the atoms it removes (c.atoms < 0)
+        lossy = c.kind == "simplify"
+        if not self._better(compiled, c.key if c.kind in ("params", "extend") else None,
+                            atoms=c.atoms if lossy else 0.0, pair=(c.key[0], c.key[1]) if lossy else None):
             return False  # the compiled literals decide differently from the IR (should not happen)
         if self.proved:
             from idipsc.verify.prove import holds_all
@@ -552,6 +562,51 @@ class _Run:
                 return True
         return False
 
+    def prune(self) -> bool:
+        """Drop an operand repairs added to a line this repair extended whose atoms no longer pay
+        (simplify.py): of the drops that lose fewer examples than their atoms' price, the one that saves most."""
+        st = self.state
+        best: tuple[float, _Cand] | None = None
+        done: set[int] = set()
+        for i, rule in enumerate(st.policy.rules):
+            key = _key(st.policy, i)
+            start = rule.pred_span.start_pos
+            if key not in self.extended or rule.pred_span.file != self.path or start in done:
+                continue
+            done.add(start)
+            price = self.gain_per_atom((rule.source, rule.target))
+            for d in simplify.drops(edit.rule_predicate(st.comp, rule), self.protected):
+                cand = self._dropped(st, rule, key, d)
+                if cand is None:
+                    continue
+                lost = (st.loc.lenient_satisfaction - cand.state.loc.lenient_satisfaction) * len(self.demos)
+                saved = price * d.atoms - lost
+                if saved > 1e-9 and (best is None or saved > best[0]):
+                    best = saved, cand
+        return best is not None and self.commit([best[1]])
+
+    def _dropped(self, st: _State, rule: ir.Rule, key: tuple[str, str, int], d: simplify.Drop) -> _Cand | None:
+        """The candidate state with `d` applied to `rule`'s predicate and the params it orphans removed."""
+        span = rule.pred_span
+        pred = [edit.replace_predicate(rule, _fitted(print_expr(d.pred), span.col - 1,
+                                                     _rest_of_line(st.text, span.end_pos)), self.path)]
+        orphans = simplify.names(d.dropped) - simplify.module_names(parse_module(edit.apply(st.text, pred)))
+        orphans &= {p.name for p in st.policy.params if _declared_in(st.policy, p.name, self.path)}
+        edits = tuple(pred + edit.drop_params(st.comp, st.text, orphans))
+        text = edit.apply(st.text, edits)
+        if hashlib.sha256(text.encode()).hexdigest() in self.seen:
+            return None
+        compiled = self._state(text)
+        if compiled is None:
+            return None
+        if st.keep_sat is not None and compiled.keep_sat is not None and compiled.keep_sat < st.keep_sat - 1e-12:
+            return None
+        if len(compiled.loc.faulty) > len(st.loc.faulty):
+            return None  # --min-score binds: a drop may cost examples, never a line its passing score
+        state = replace(compiled, text=st.text, comp=st.comp, edits=edits)  # pending, as every candidate
+        detail = f"dropped `{print_expr(d.dropped)}`" + (f", param {', '.join(sorted(orphans))}" if orphans else "")
+        return _Cand(state, "simplify", key, detail, "ok", atoms=-float(d.atoms))
+
     def run(self) -> None:
         self.seen.add(hashlib.sha256(self.state.text.encode()).hexdigest())
         rounds = 4 * (len(self.state.policy.rules) + len(self.state.loc.missing)) + 4
@@ -605,6 +660,8 @@ class _Run:
 
         Guards first: where one condition explains the faults of several lines, it is the smaller change."""
         if not self.opts.params_only and self.add_guard():
+            return True
+        if self.extended and self.prune():
             return True
         for t in self.state.loc.faulty:  # file order: earlier lines decide what later lines see
             key = _key(self.state.policy, t.rule_index)

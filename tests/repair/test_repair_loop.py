@@ -182,3 +182,32 @@ def test_an_extension_must_earn_its_atoms_against_srtr_alone() -> None:
     gone, added = _changed_lines(broken, res.text)
     assert gone == ["param door_stop: m = 3.0 m;"] and len(added) == 1
     _checks(res)
+
+
+
+JUNK = "norm(door_pos) < door_stop && robot_vel.x < fast"  # the second atom holds on every example
+
+
+def _with_junk() -> str:
+    """door.asp as an earlier repair might have left it: an atom and a param on the door line."""
+    text = _door().replace("!door_open && norm(door_pos) < door_stop", JUNK, 1)
+    return text.replace("param door_stop: m = 1.5 m;\n", "param door_stop: m = 1.5 m;\nparam fast: m/s = 5.0 m/s;\n", 1)
+
+
+def test_an_atom_an_earlier_repair_added_goes_when_it_no_longer_pays() -> None:
+    # door.asp is where the repairs started; an earlier one left `robot_vel.x < fast`, which decides
+    # nothing these demonstrations show: once the line is extended again, it goes, and its param with it
+    res = _run(_with_junk(), origin=_door())
+    assert [(c.kind, c.detail) for c in res.changes] == [
+        ("extend", "false_positives: P && ??"),
+        ("simplify", "dropped `robot_vel.x < fast`, param fast"),
+    ]
+    assert "    to Halt   when norm(door_pos) < door_stop && !door_open;\n" in res.text
+    assert "fast" not in res.text
+    _checks(res)
+
+
+def test_what_the_repairs_started_from_is_kept() -> None:
+    res = _run(_with_junk())  # the input is the origin: every atom of it stays, as every extension keeps P
+    assert [c.kind for c in res.changes] == ["extend"]
+    assert f"{JUNK} && !door_open;" in res.text

@@ -24,13 +24,13 @@ from idipsc.synth.idips import Options, RepairResult, repair
 _EXPLAIN_LIMIT = 20
 
 
-def _read_policy(path: str) -> str:
+def _read_policy(path: str, hint: str = "POLICY") -> str:
     try:
         return Path(path).read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ProgramError(error("syntax", f"{path} is not UTF-8 text ({exc.reason})", None)) from exc
     except OSError as exc:
-        raise click.BadParameter(f"{path}: {exc.strerror}", param_hint="POLICY") from exc
+        raise click.BadParameter(f"{path}: {exc.strerror}", param_hint=hint) from exc
 
 
 def _fmt(x: float | None) -> str:
@@ -39,7 +39,8 @@ def _fmt(x: float | None) -> str:
 
 def _harmful_parts(res: RepairResult, check: Compilation, demos: Examples) -> list[str]:
     """The repaired policy's `||` parts that alone misfire more often than they switch rightly (as `idipsc
-    check` lists them): repair never deletes a disjunct, so that is left to the user. Nothing for a sketch."""
+    check` lists them): repair never deletes what the user wrote (--origin), so that is left to the user.
+    Nothing for a sketch."""
     lowered = check.lowered
     if check.policy is None or lowered is None or lowered.pred_holes or lowered.param_holes:
         return []
@@ -116,6 +117,13 @@ def _report(res: RepairResult, demos: Examples, explain: bool, parts: list[str])
     type=click.Path(dir_okay=False),
     help="previously working demonstrations whose satisfaction must not drop (repeatable)",
 )
+@click.option(
+    "--origin",
+    type=click.Path(exists=True, dir_okay=False),
+    default=None,
+    help="the policy earlier repairs started from: its conditions are kept, and conditions repairs added since "
+    "are dropped where they no longer pay (default: POLICY, whose every condition is kept)",
+)
 @click.option("--keep-holes", is_flag=True, help="write the sketch (`P && ??`) instead of filling the holes")
 @click.option("--explain", is_flag=True, help="list, for each change, the examples it now gets right")
 @click.option(
@@ -173,6 +181,7 @@ def repair_cmd(
     params_only: bool,
     min_score: float,
     keep: tuple[str, ...],
+    origin: str | None,
     keep_holes: bool,
     explain: bool,
     timeout: float | None,
@@ -209,6 +218,7 @@ def repair_cmd(
         tolerance=tolerance,
         leniency=leniency,
         features=spec,
+        origin=None if origin is None else _read_policy(origin, "--origin"),
     )
     res = repair(policy, text, examples, kept, opts)
     # The output must check before it is written: a repair that breaks the program is a bug, never a file.

@@ -120,3 +120,23 @@ def test_the_report_names_a_part_that_only_misfires_which_repair_leaves(files: d
     assert code == 0 and out.read_text() == text
     assert "parts of `||` lines that do more harm than good" in stdout
     assert "line 10 (GoAlone → Halt), part 2 of 2: `human_vel[0].x > 0.9 m/s` alone fires wrongly 13×" in stdout
+
+
+def test_origin_lets_repair_drop_what_an_earlier_repair_added(files: dict[str, Path]) -> None:
+    # an earlier repair of door.asp left `robot_vel.x < 5.0 m/s` on the door line, true on every example
+    earlier = files["dir"] / "earlier.asp"
+    junk = "norm(door_pos) < door_stop && robot_vel.x < 5.0 m/s"
+    earlier.write_text(DOOR.read_text().replace("!door_open && norm(door_pos) < door_stop", junk, 1), encoding="utf-8")
+    kept, dropped = files["dir"] / "kept.asp", files["dir"] / "dropped.asp"
+    code, _, _ = _run(str(earlier), str(files["demos"]), "-o", str(kept))
+    assert code == 0 and "robot_vel.x < 5.0 m/s && !door_open;" in kept.read_text()
+    origin = str(files["dir"] / "door.asp")
+    code, stdout, _ = _run(str(earlier), str(files["demos"]), "-o", str(dropped), "--origin", origin)
+    assert code == 0 and "simplify GoAlone → Halt" in stdout and "dropped `robot_vel.x < 5.0 m/s`" in stdout
+    assert "robot_vel" not in dropped.read_text().split("from GoAlone {")[1].split(";")[0]
+
+
+def test_an_unreadable_origin_names_the_option(files: dict[str, Path]) -> None:
+    r = CliRunner().invoke(main, ["repair", str(files["broken"]), str(files["demos"]), "-o",
+                                  str(files["dir"] / "x.asp"), "--origin", str(files["dir"])])
+    assert r.exit_code == 2 and "--origin" in r.output

@@ -29,9 +29,15 @@ from idipsc.synth.partial import (
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 Method = Literal["none", "scan", "z3"]
+# "local": z3 was not tried (the problem is past its budget) and coordinate descent decided
+Status = maxsmt.Status | Literal["local"]
 
 # Margins are this fraction of a parameter's scale: far below any meaningful threshold difference.
 _MARGIN = 1e-6
+# z3's MaxSMT is tried on at most this many soft clauses per second of its budget (--call-timeout): past
+# that it does not finish, and a model it had when stopped is worse than the start, so exact
+# one-parameter scans in turn (coordinate descent) decide, as they do after any timeout, without the wait.
+Z3_SOFT_PER_SECOND = 700
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +56,7 @@ class SrtrResult:
     texts: dict[str, str]  # the new values as short decimals in each param's written unit
     before: float  # weighted share of the targets' examples satisfied at the start
     after: float
-    status: maxsmt.Status
+    status: Status
     method: Method
     seconds: float = 0.0
     changed: tuple[str, ...] = field(default=())
@@ -95,13 +101,16 @@ def optimize(
     seed: int = 0,
     fast: bool = True,
 ) -> SrtrResult:
-    """The θ for `free` (others fixed at `start`) satisfying the most weight with the least Σ|Δθ|/scale."""
+    """The θ for `free` (others fixed at `start`) satisfying the most weight with the least Σ|Δθ|/scale.
+
+    `fast`: exact one-parameter scans where they apply, z3 only on problems within its budget
+    (Z3_SOFT_PER_SECOND), coordinate descent where z3 is not asked or does not finish; without it, z3 alone."""
     t0 = time.perf_counter()
     theta0 = dict(start)
     before = satisfied(targets, theta0)
     units = dict(unit_scales or {})
     method: Method
-    status: maxsmt.Status
+    status: Status
     if not free or before == 1.0:
         return SrtrResult({}, {}, before, before, "optimal", "none", time.perf_counter() - t0)
     scan = _scan_single_atom(targets, theta0, free) if fast else None
@@ -110,9 +119,13 @@ def optimize(
     if scan is not None:
         values, method, status = {**theta0, free[0]: scan}, "scan", "optimal"
     else:
-        sol = _z3(targets, theta0, free, scales, timeout_s, seed)
-        values, method, status = {**theta0, **sol.values}, "z3", sol.status
-        if status != "optimal" and fast:
+        problem = _problem(targets, theta0, free, scales)
+        if fast and timeout_s is not None and len(problem.soft) > Z3_SOFT_PER_SECOND * timeout_s:
+            values, method, status = _coordinate_descent(targets, theta0, free), "scan", "local"
+        else:
+            sol = maxsmt.solve(problem, timeout_s=timeout_s, seed=seed)
+            values, method, status = {**theta0, **sol.values}, "z3", sol.status
+        if status not in ("optimal", "local") and fast:
             # Out of budget: exact one-parameter scans in turn may still beat z3's best model so far.
             cd = _coordinate_descent(targets, theta0, free)
             if satisfied(targets, cd) > satisfied(targets, values):
@@ -148,14 +161,13 @@ def optimize(
     )
 
 
-def _z3(
+def _problem(
     targets: Sequence[Target],
     theta0: dict[str, float],
     free: Sequence[str],
     scales: Mapping[str, float],
-    timeout_s: float | None,
-    seed: int,
-) -> maxsmt.Solution:
+) -> maxsmt.Problem:
+    """The MaxSMT problem: one soft clause per distinct example constraint, weighted by its examples."""
     margins = {p: _MARGIN * scales[p] for p in free}
     grouped: dict[maxsmt.Formula, float] = {}
     for t in targets:
@@ -168,11 +180,10 @@ def _z3(
                 continue  # satisfied or not whatever θ is
             # Identical constraints merge into one soft clause of summed weight: far fewer for z3 to juggle.
             grouped[want] = grouped.get(want, 0.0) + float(t.weight[i])
-    problem = maxsmt.Problem(
+    return maxsmt.Problem(
         tuple(maxsmt.Var(p, theta0[p], scales[p]) for p in free),
         tuple(maxsmt.Soft(f, w) for f, w in grouped.items()),
     )
-    return maxsmt.solve(problem, timeout_s=timeout_s, seed=seed)
 
 
 # Candidate points scored at once by the one-parameter scan: bounds its (points × examples) temporaries.

@@ -333,8 +333,11 @@ class Session:
 
         c = self.config
         try:
+            # the session's first policy is what the repairs started from: later repairs may drop what earlier
+            # ones added, never what the user brought (Options.origin)
             res = repair(c.policy_path, base.text, examples, None,
-                         Options(min_score=c.min_score, timeout=c.repair_timeout, features=c.features))
+                         Options(min_score=c.min_score, timeout=c.repair_timeout, features=c.features,
+                                 origin=self.versions[0].text))
             summary: dict[str, Any] = {
                 "diff": res.diff,
                 "before": _loc(res.before),

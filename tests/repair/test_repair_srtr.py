@@ -181,6 +181,23 @@ def test_srtr_out_of_budget_says_so_and_never_gets_worse() -> None:
     ex = label(truth, random_states(400, 7), "GoAlone")
     t = _target(_policy(TWO.format(near=2.2, stop=1.0)), ex, ["near", "stop"])
     start = {"near": 2.2, "stop": 1.0}
-    res = srtr.optimize([t], start, ["near", "stop"], start, timeout_s=1e-5)
+    res = srtr.optimize([t], start, ["near", "stop"], start, timeout_s=1e-5, fast=False)  # z3 whatever the size
     assert res.status == "timeout"
-    assert res.after >= res.before  # z3's partial model or the exact per-parameter scans, whichever is better
+    assert res.after >= res.before  # z3's partial model, or the start where that model is worse
+
+
+def test_a_problem_past_z3s_budget_goes_to_coordinate_descent_without_z3() -> None:
+    truth = _policy(TWO.format(near=1.37, stop=2.5))
+    ex = label(truth, random_states(2000, 5), "GoAlone")
+    start = _policy(TWO.format(near=2.0, stop=1.0))
+    t = _target(start, ex, ["near", "stop"])
+    theta0, scales = {"near": 2.0, "stop": 1.0}, {"near": 2.0, "stop": 1.0}
+    soft = len(srtr._problem([t], theta0, ["near", "stop"], scales).soft)
+    budget = soft / srtr.Z3_SOFT_PER_SECOND / 2  # half the seconds this many clauses need
+    res = srtr.optimize([t], theta0, ["near", "stop"], scales, timeout_s=budget)
+    assert (res.method, res.status) == ("scan", "local")
+    assert res.after > res.before
+    want = srtr._coordinate_descent([t], theta0, ["near", "stop"])
+    assert res.after == srtr.satisfied([t], want)
+    # with the budget it needs, z3 is asked
+    assert srtr.optimize([t], theta0, ["near", "stop"], scales, timeout_s=2 * budget).method == "z3"

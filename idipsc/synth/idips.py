@@ -166,6 +166,8 @@ class _Run:
         self.sketches: list[tuple[str, str]] = []  # (filled predicate text, its sketch) for --keep-holes
         self.hole_params: list[str] = []  # param lines added for holes (dropped again by --keep-holes)
         self.extended: set[tuple[str, str, int]] = set()
+        # an extension or a drop was just made: the extended lines' added operands are weighed again (prune)
+        self.prune_due = False
         self.guarded: set[str] = set()  # targets given a guard (one each)
         # lines of each guard added, in order: the file's first blocks; a later guard goes after them, so
         # that one found later (it gained less on held-out episodes) never overrides one found before it
@@ -361,6 +363,8 @@ class _Run:
             self.hole_params.extend(c.hole_params)
             if c.kind == "extend":
                 self.extended.add(c.key)
+            # --keep-holes writes the extensions' sketches, which a drop would no longer match
+            self.prune_due |= c.kind in ("extend", "simplify") and not self.opts.keep_holes
             prev = c.state
         self.seen.add(hashlib.sha256(text.encode()).hexdigest())
         self.state = compiled
@@ -566,6 +570,7 @@ class _Run:
         """Drop an operand repairs added to a line this repair extended whose atoms no longer pay
         (simplify.py): of the drops that lose fewer examples than their atoms' price, the one that saves most."""
         st = self.state
+        self.prune_due = False
         best: tuple[float, _Cand] | None = None
         done: set[int] = set()
         for i, rule in enumerate(st.policy.rules):
@@ -661,7 +666,7 @@ class _Run:
         Guards first: where one condition explains the faults of several lines, it is the smaller change."""
         if not self.opts.params_only and self.add_guard():
             return True
-        if self.extended and self.prune():
+        if self.prune_due and self.prune():
             return True
         for t in self.state.loc.faulty:  # file order: earlier lines decide what later lines see
             key = _key(self.state.policy, t.rule_index)

@@ -4,7 +4,8 @@ Callers map a pure, picklable function over a list of tasks and get the results 
 what a command prints never depends on where, or in which order, its tasks ran: every task carries its
 own seeds. `--jobs N` is the local case; `--cluster local:N` starts a Dask `LocalCluster` of N worker
 processes for the command and stops it after; `--cluster tcp://HOST:PORT` uses a running `dask scheduler`.
-Only this module imports dask (`pip install 'idipsc[cluster]'`).
+Only this module imports dask (`pip install 'idipsc[cluster]'`). On a cluster, tasks travel in batches
+(BATCHES_PER_WORKER per worker), so the scheduler's few milliseconds a task are spread over many.
 
 Faults: a task whose worker dies is run again on another worker, RETRIES times at most (its seeds make the
 rerun give the same result); a scheduler that cannot be reached within CONNECT_TIMEOUT_S, or is lost
@@ -15,17 +16,23 @@ from __future__ import annotations
 
 import importlib
 import logging
+import math
 import multiprocessing
 from collections.abc import Callable, Sequence
 from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from types import TracebackType
-from typing import Any, Literal, TypeVar
+from typing import Any, Generic, Literal, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
 Progress = Callable[[int, int], None]
 
 CONNECT_TIMEOUT_S = 5.0  # a scheduler that has not answered by then is not there
+# Tasks travel to a cluster in batches, this many per worker alive: a task costs the scheduler a few ms,
+# a door trial 0.1 s, and a batch of many keeps that share small while leaving enough batches for a worker
+# that finishes early (or one that dies, whose batch is rerun) not to wait for the others.
+BATCHES_PER_WORKER = 4
 RETRIES = 3  # reruns of a task whose worker died (its seeds make each rerun the same task)
 SILENCE_TIMEOUT_S = 30.0  # no word from the scheduler for this long: it is lost
 
@@ -136,15 +143,24 @@ class Dask(Workers):
     def alive(self) -> int:
         return len(self.client.scheduler_info().get("workers", {}))
 
+    def batch_size(self, tasks: int) -> int:
+        """Tasks per batch: BATCHES_PER_WORKER batches for each worker alive."""
+        return max(1, math.ceil(tasks / (BATCHES_PER_WORKER * max(1, self.alive()))))
+
     def map(self, fn: Callable[[T], R], tasks: Sequence[T], progress: Progress | None = None) -> list[R]:
         if not tasks:
             return []
-        futures = self.client.map(fn, list(tasks), pure=False, retries=RETRIES)
+        per = self.batch_size(len(tasks))
+        batches = [list(tasks[i : i + per]) for i in range(0, len(tasks), per)]
+        futures = self.client.map(_Batch(fn), batches, pure=False, retries=RETRIES)
+        size = {f.key: len(b) for f, b in zip(futures, batches, strict=True)}
         try:
-            for done, _ in enumerate(self._dd.as_completed(futures), start=1):
+            done = 0
+            for fut in self._dd.as_completed(futures):
+                done += size[fut.key]
                 if progress:
                     progress(done, len(tasks))
-            return list(self.client.gather(futures))
+            return [r for batch in self.client.gather(futures) for r in batch]
         except (OSError, TimeoutError, CancelledError) as exc:  # cancelled: the scheduler went away
             raise ClusterError(f"lost the Dask scheduler at {self.address}: {_first_line(exc)}") from exc
         except BaseException:
@@ -158,6 +174,16 @@ class Dask(Workers):
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+
+
+@dataclass(frozen=True)
+class _Batch(Generic[T, R]):
+    """`fn` over a batch of tasks, in order: what one cluster task runs (picklable when `fn` is)."""
+
+    fn: Callable[[T], R]
+
+    def __call__(self, batch: Sequence[T]) -> list[R]:
+        return [self.fn(t) for t in batch]
 
 
 def _first_line(exc: BaseException) -> str:
@@ -179,4 +205,5 @@ def workers(jobs: int = 1, cluster: str | None = None, *, method: Literal["spawn
     return Processes(jobs, method) if jobs > 1 else Workers()
 
 
-__all__ = ["CONNECT_TIMEOUT_S", "RETRIES", "ClusterError", "Dask", "Processes", "Workers", "workers"]
+__all__ = ["BATCHES_PER_WORKER", "CONNECT_TIMEOUT_S", "RETRIES", "ClusterError", "Dask", "Processes", "Workers",
+           "workers"]

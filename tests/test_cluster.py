@@ -6,6 +6,7 @@ is not there is exit 2 within 10 s, naming its address.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -172,3 +173,16 @@ def test_progress_counts_the_workers_of_a_cluster_as_they_die(cluster: Cluster) 
         while alive() != 1 and time.monotonic() - began < 30:
             time.sleep(ALIVE_REFRESH_S)
         assert alive() == 1
+
+
+def test_tasks_travel_in_batches_and_come_back_in_order(cluster: Cluster) -> None:
+    from idipsc.parallel import BATCHES_PER_WORKER, Dask
+
+    seen: list[tuple[int, int]] = []
+    with Dask(cluster.address) as w:
+        per = w.batch_size(100)
+        assert per == -(-100 // (BATCHES_PER_WORKER * 2))  # two workers alive
+        # a builtin: the workers cannot import this test module
+        assert w.map(abs, [-x for x in range(100)], lambda done, total: seen.append((done, total))) == list(range(100))
+    assert len(seen) == -(-100 // per)  # one report per batch …
+    assert seen[-1] == (100, 100) and all(a[0] < b[0] for a, b in itertools.pairwise(seen))  # … counting tasks

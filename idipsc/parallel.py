@@ -176,37 +176,6 @@ class Dask(Workers):
             self._cluster = None
 
 
-# The function a forked pool's workers run (set just before the pool forks, so they inherit it unpickled).
-_FORKED: Callable[[int], Any] | None = None
-
-
-def _forked_task(i: int) -> Any:
-    assert _FORKED is not None
-    return _FORKED(i)
-
-
-def in_worker() -> bool:
-    """Whether this process is a pool's worker (daemonic): it may not start processes of its own, so work
-    it would fan out runs here, in order."""
-    return multiprocessing.current_process().daemon
-
-
-def fork_map(fn: Callable[[T], R], items: Sequence[T], jobs: int) -> list[R]:
-    """`fn` over `items` in `jobs` forked processes, the results in order. Each worker inherits `fn` and
-    everything it reads (only the index and the result are pickled), so `fn` may be a closure over large
-    arrays. In this process for jobs ≤ 1, a single item, or inside a worker."""
-    global _FORKED
-    if jobs <= 1 or len(items) < 2 or in_worker():
-        return [fn(x) for x in items]
-    _FORKED = lambda i: fn(items[i])  # noqa: E731 (a closure the forked workers inherit)
-    try:
-        with multiprocessing.get_context("fork").Pool(min(jobs, len(items))) as pool:
-            out: list[R] = pool.map(_forked_task, range(len(items)), chunksize=1)
-        return out
-    finally:
-        _FORKED = None
-
-
 @dataclass(frozen=True)
 class _Batch(Generic[T, R]):
     """`fn` over a batch of tasks, in order: what one cluster task runs (picklable when `fn` is)."""
@@ -237,4 +206,4 @@ def workers(jobs: int = 1, cluster: str | None = None, *, method: Literal["spawn
 
 
 __all__ = ["BATCHES_PER_WORKER", "CONNECT_TIMEOUT_S", "RETRIES", "ClusterError", "Dask", "Processes", "Workers",
-           "fork_map", "in_worker", "workers"]
+           "workers"]

@@ -481,7 +481,7 @@ class _Run:
         folds = objective.episode_folds(self.train.episode)
         if not folds:
             return True  # one episode: nothing to hold out, and the in-sample gain has been checked
-        return objective.held_out_gain(fit, folds, self.opts.jobs) >= self.gain_per_atom(pair) * atoms - 1e-9
+        return objective.held_out_gain(fit, folds) >= self.gain_per_atom(pair) * atoms - 1e-9
 
     def add_guard(self) -> bool:
         """The guard (guard.py) that gains most on held-out episodes, over every target without one."""

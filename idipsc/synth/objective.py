@@ -29,7 +29,6 @@ import numpy as np
 from idipsc.analysis.episodes import EpisodeOrder
 from idipsc.analysis.localize import Segments
 from idipsc.demos.examples import BoolArray, FloatArray, IntArray
-from idipsc.parallel import fork_map
 
 # An added atom must make this share of the switches it serves agree (more on held-out episodes), so a
 # condition earns its place by fixing a real part of the behaviour, not a few slips of the demonstrator.
@@ -81,19 +80,15 @@ def episode_folds(episode: IntArray, k: int = FOLDS) -> list[BoolArray]:
     return [np.isin(episode, ids[f::k]) for f in range(k)] if k >= 2 else []
 
 
-def held_out_gain(fit: Fit, folds: Sequence[BoolArray], jobs: int = 1) -> float:
+def held_out_gain(fit: Fit, folds: Sequence[BoolArray]) -> float:
     """The change refitted on all folds but one, scored on that one, summed over the folds: what it gains
     on demonstrations it did not see. `fit(train)` returns the change's gain function (examples gained on
-    a mask), or None when nothing could be fitted on `train` (that fold gains nothing). With `jobs` > 1
-    the folds are refitted side by side in forked processes; the sum is the same, in fold order."""
-
-    def one(test: BoolArray) -> float:
-        gain = fit(~test)
-        return 0.0 if gain is None else gain(test)
-
+    a mask), or None when nothing could be fitted on `train` (that fold gains nothing)."""
     total = 0.0
-    for g in fork_map(one, folds, jobs):
-        total += g
+    for test in folds:
+        gain = fit(~test)
+        if gain is not None:
+            total += gain(test)
     return total
 
 

@@ -11,7 +11,6 @@ import numpy as np
 import numpy.typing as npt
 
 from idipsc import ir
-from idipsc.parallel import in_worker
 from idipsc.synth import params as P
 from idipsc.synth.enumerate import FeatureSet
 from idipsc.synth.render import param_name, render
@@ -359,7 +358,7 @@ def _run_partners(search: _Search, tasks: list[tuple[BoolArray, Logic]]
                   ) -> list[tuple[int, P.CmpOp, float, float]]:
     """Partner scans in order; with jobs > 1 over forked processes (same results, same order)."""
     global _WORKER
-    if search.jobs == 1 or len(tasks) < 2 or in_worker():  # a fold refitted in a worker searches alone
+    if search.jobs == 1 or len(tasks) < 2:
         return [search.partner(*t) for t in tasks]
     if search.pool is None:
         _WORKER = search

@@ -211,12 +211,3 @@ def test_what_the_repairs_started_from_is_kept() -> None:
     res = _run(_with_junk())  # the input is the origin: every atom of it stays, as every extension keeps P
     assert [c.kind for c in res.changes] == ["extend"]
     assert f"{JUNK} && !door_open;" in res.text
-
-
-def test_an_extension_checked_on_folds_side_by_side_is_the_same() -> None:
-    # the held-out refits of an extension run in forked processes with jobs > 1 (objective.held_out_gain)
-    p = "norm(door_pos) < door_stop && norm(door_pos) > 1.0 m"
-    broken = _door().replace("!door_open && norm(door_pos) < door_stop", p, 1)
-    alone, side_by_side = _run(broken, min_score=0.99), _run(broken, min_score=0.99, jobs=2)
-    assert any(c.kind == "extend" for c in alone.changes)
-    assert side_by_side.text == alone.text and side_by_side.changes == alone.changes

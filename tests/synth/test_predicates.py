@@ -113,17 +113,3 @@ def test_one_search_read_at_each_size_is_a_search_of_that_size(data, shape: str)
         alone = synthesize_predicate(fs, truth, ~truth, small.weight, max_atoms=n)
         assert (res.text, [p.default for p in res.params], res.score) == \
             (alone.text, [p.default for p in alone.params], alone.score), n
-
-
-def test_held_out_folds_refitted_side_by_side_give_the_serial_sum() -> None:
-    from idipsc.synth.objective import held_out_gain
-
-    rng = np.random.default_rng(3)
-    values = rng.normal(size=600)
-    folds = [np.arange(600) % 3 == k for k in range(3)]
-
-    def fit(train: np.ndarray):  # type: ignore[no-untyped-def]
-        cut = float(np.median(values[train]))  # fitted on the training folds only
-        return lambda test: float((values[test] > cut).sum()) * 0.1
-
-    assert held_out_gain(fit, folds, jobs=3) == held_out_gain(fit, folds, jobs=1)

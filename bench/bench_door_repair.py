@@ -1,7 +1,7 @@
 """CPU seconds of one door repair, the step every figure of the repair issue waits on.
 
 Run: .venv/bin/python bench/bench_door_repair.py [--base examples/nice.asp] [--series 105] [--episodes 10]
-     [--profile 12]
+     [--profile 12] [--jobs 2]
 
 Records `--episodes` noisy door-demonstrator episodes of a training series (100–199: nothing reported is
 measured on them) and repairs the base policy with them as `idipsc repair` does, once; prints the examples,
@@ -15,6 +15,7 @@ import argparse
 import cProfile
 import io
 import pstats
+import resource
 import time
 from pathlib import Path
 
@@ -24,12 +25,19 @@ from idipsc.eval import learn
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of the worker processes it has reaped (--jobs forks them)."""
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--base", type=Path, default=ROOT / "examples" / "nice.asp")
     ap.add_argument("--series", type=int, default=105)
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--profile", type=int, default=0, help="print the N most expensive functions")
+    ap.add_argument("--jobs", type=int, default=1, help="processes for the repair (`idipsc repair --jobs`)")
     args = ap.parse_args()
     base = args.base.read_text(encoding="utf-8")
     demos = learn.record(learn.DemoSpec("door", args.episodes, args.series, "door"))
@@ -37,16 +45,17 @@ def main() -> None:
     learn.scores(base, demos)
     score_cpu = time.process_time() - t0
     prof = cProfile.Profile() if args.profile else None
-    c0, w0 = time.process_time(), time.monotonic()
+    c0, w0 = _cpu(), time.monotonic()
     if prof:
         prof.enable()
-    text = learn.repair_text(base, demos, path=str(args.base))
+    text = learn.repair_text(base, demos, path=str(args.base), jobs=args.jobs)
     if prof:
         prof.disable()
-    cpu, wall = time.process_time() - c0, time.monotonic() - w0
+    cpu, wall = _cpu() - c0, time.monotonic() - w0
     added = size_of(text).minus(size_of(base))
     print(f"{len(demos)} examples (series {args.series}, {args.episodes} episodes) repairing {args.base.name}: "
-          f"{cpu:.1f} s CPU, {wall:.1f} s wall; added {added.comparisons} comparisons, {added.params} params")
+          f"{cpu:.1f} s CPU, {wall:.1f} s wall (--jobs {args.jobs}); "
+          f"added {added.comparisons} comparisons, {added.params} params")
     print(f"baseline: scoring them once {score_cpu:.2f} s CPU ({cpu / max(score_cpu, 1e-9):.0f}x); target 10 s")
     if prof:
         out = io.StringIO()

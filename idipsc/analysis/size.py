@@ -28,16 +28,17 @@ class Size:
                     self.widest)
 
 
-def _comparisons(e: ast.Expr) -> int:
+def comparisons(e: ast.Expr) -> int:
+    """Comparison operators in `e`, each counted once as written."""
     match e:
         case ast.BinOp(op=op, left=a, right=b):
-            return (op in COMPARISONS) + _comparisons(a) + _comparisons(b)
+            return (op in COMPARISONS) + comparisons(a) + comparisons(b)
         case ast.UnOp(operand=o) | ast.Paren(expr=o) | ast.Field(expr=o):
-            return _comparisons(o)
+            return comparisons(o)
         case ast.Call(args=args):
-            return sum(_comparisons(a) for a in args)
+            return sum(comparisons(a) for a in args)
         case ast.VecLit(x=a, y=b) | ast.Index(expr=a, index=b):
-            return _comparisons(a) + _comparisons(b)
+            return comparisons(a) + comparisons(b)
         case _:
             return 0
 
@@ -45,17 +46,17 @@ def _comparisons(e: ast.Expr) -> int:
 def size_of(text: str, path: str = "<string>") -> Size:
     """The size of a policy's own text (not of the files it `use`s)."""
     module = parse_module(text, path)
-    comparisons = params = rules = 0
+    compared = params = rules = 0
     for d in module.decls:
         if isinstance(d, ast.FnDecl):
-            comparisons += _comparisons(d.body)
+            compared += comparisons(d.body)
         elif isinstance(d, ast.ParamDecl):
             params += 1
         elif isinstance(d, ast.FromBlock):
             rules += len(d.rules) * len(d.sources)
-            comparisons += sum(_comparisons(r.pred) for r in d.rules)
+            compared += sum(comparisons(r.pred) for r in d.rules)
     widest = max((len(line) for line in text.splitlines()), default=0)
-    return Size(comparisons, params, rules, widest)
+    return Size(compared, params, rules, widest)
 
 
 __all__ = ["MAX_COLUMNS", "Size", "size_of"]

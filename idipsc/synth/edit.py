@@ -25,7 +25,8 @@ class Edit:
     order: int = 0  # among insertions at one position, lower first
 
 
-def _root(comp: Compilation) -> ast.Module:
+def module_of(comp: Compilation) -> ast.Module:
+    """The parsed file a compilation came from (its surface AST)."""
     root = comp.resolved.root
     if root is None:
         raise EditError("the file did not parse")
@@ -55,7 +56,7 @@ def param_default(comp: Compilation, name: str, number: str) -> Edit:
 
     A comment after the declaration keeps its column where the spaces before it allow.
     """
-    for d in _root(comp).decls:
+    for d in module_of(comp).decls:
         if isinstance(d, ast.ParamDecl) and d.name.name == name:
             match d.default:
                 case ast.Num(text=text, span=span):
@@ -78,7 +79,7 @@ def param_default(comp: Compilation, name: str, number: str) -> Edit:
 
 def rule_predicate(comp: Compilation, rule: ir.Rule) -> ast.Expr:
     """The surface AST of a rule's predicate as written (its `fn` calls not inlined, its parentheses kept)."""
-    for d in _root(comp).decls:
+    for d in module_of(comp).decls:
         if isinstance(d, ast.FromBlock):
             for r in d.rules:
                 if r.pred.span.file == rule.pred_span.file and r.pred.span.start_pos == rule.pred_span.start_pos:
@@ -90,13 +91,13 @@ def drop_params(comp: Compilation, text: str, names: Iterable[str]) -> list[Edit
     """Remove the declaration lines of these params of the file (their whole lines, one param each)."""
     wanted = set(names)
     return [Edit(_line_start(text, d.span.start_pos), _line_end(text, d.span.end_pos), "")
-            for d in _root(comp).decls
+            for d in module_of(comp).decls
             if isinstance(d, ast.ParamDecl) and d.name.name in wanted and d.span.file == comp.path]
 
 
 def literal_unit(comp: Compilation, name: str) -> str | None:
     """The unit a param's default literal is written in (`cm` in `= 30 cm`), None for a bare number."""
-    for d in _root(comp).decls:
+    for d in module_of(comp).decls:
         if isinstance(d, ast.ParamDecl) and d.name.name == name:
             lit = d.default.operand if isinstance(d.default, ast.UnOp) else d.default
             return lit.unit if isinstance(lit, ast.Num) else None
@@ -106,7 +107,7 @@ def literal_unit(comp: Compilation, name: str) -> str | None:
 def new_params(comp: Compilation, text: str, lines: Sequence[str]) -> Edit:
     """Insert `param` lines after the file's last param (else after its last input, action, domain or
     `use` declaration, else at the top)."""
-    decls = _root(comp).decls
+    decls = module_of(comp).decls
     anchor: list[ast.Decl] = [d for d in decls if isinstance(d, ast.ParamDecl)]
     for kind in (ast.InputDecl, ast.ActionDecl, ast.DomainDecl, ast.Use):
         anchor = anchor or [d for d in decls if isinstance(d, kind)]
@@ -124,7 +125,7 @@ def new_params(comp: Compilation, text: str, lines: Sequence[str]) -> Edit:
 def new_fn(comp: Compilation, text: str, line: str) -> Edit:
     """Insert a `fn` line after the file's last `fn` (else after its params, which `new_params` adds to
     at the same place first), so a helper comes after everything its body may name."""
-    decls = _root(comp).decls
+    decls = module_of(comp).decls
     fns = [d for d in decls if isinstance(d, ast.FnDecl) and d.span.file == comp.path]
     if not fns:
         edit = new_params(comp, text, [line])
@@ -138,7 +139,7 @@ def guard_block(comp: Compilation, text: str, sources: Sequence[str], target: st
                 after: int = 0) -> Edit:
     """A `from` block of one line, `to target when pred`, before the file's first `from` block but the first
     `after` (earlier guards' blocks): it comes first among the lines of each of `sources` (guard.py)."""
-    blocks = [d for d in _root(comp).decls if isinstance(d, ast.FromBlock) and d.span.file == comp.path]
+    blocks = [d for d in module_of(comp).decls if isinstance(d, ast.FromBlock) and d.span.file == comp.path]
     head = f"    to {target} when "
     block = f"from {', '.join(sources)} {{\n{head}{wrap_condition(pred, len(head))};\n}}\n"
     if len(blocks) <= after:
@@ -155,7 +156,7 @@ def guard_block(comp: Compilation, text: str, sources: Sequence[str], target: st
 
 
 def _block_of(comp: Compilation, rule: ir.Rule) -> ast.FromBlock | None:
-    for d in _root(comp).decls:
+    for d in module_of(comp).decls:
         if isinstance(d, ast.FromBlock) and d.span.start_pos <= rule.span.start_pos < d.span.end_pos:
             return d
     return None
@@ -248,6 +249,7 @@ __all__ = [
     "drop_params",
     "guard_block",
     "literal_unit",
+    "module_of",
     "new_fn",
     "new_params",
     "new_rule",

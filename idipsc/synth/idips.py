@@ -12,7 +12,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from idipsc import ir
+from idipsc import ast, ir
 from idipsc.analysis import vector
 from idipsc.analysis.lenient import REPAIR_LENIENCY, LateStays
 from idipsc.analysis.localize import MIN_SCORE, Localization, localize
@@ -183,7 +183,8 @@ class _Run:
             raise ProgramError(diags or [error("syntax", f"{path}: no program", None)])
         self.state = state
         # the conditions a drop never removes: those of the policy the repairs started from
-        self.protected = simplify.module_atoms(parse_module(text if opts.origin is None else opts.origin, path))
+        origin = edit.module_of(state.comp) if opts.origin is None else parse_module(opts.origin, path)
+        self.protected = simplify.module_atoms(origin)
         # The properties the file starts with proved: no change may break one (a violated one may be what
         # the demonstrations repair, so only proved ones bind). z3 is loaded only for files with properties.
         self.proved: list[ir.Property] = []
@@ -580,8 +581,9 @@ class _Run:
                 continue
             done.add(start)
             price = self.gain_per_atom((rule.source, rule.target))
-            for d in simplify.drops(edit.rule_predicate(st.comp, rule), self.protected):
-                cand = self._dropped(st, rule, key, d)
+            pred = edit.rule_predicate(st.comp, rule)
+            for d in simplify.drops(pred, self.protected):
+                cand = self._dropped(st, rule, key, pred, d)
                 if cand is None:
                     continue
                 lost = (st.loc.lenient_satisfaction - cand.state.loc.lenient_satisfaction) * len(self.demos)
@@ -590,14 +592,16 @@ class _Run:
                     best = saved, cand
         return best is not None and self.commit([best[1]])
 
-    def _dropped(self, st: _State, rule: ir.Rule, key: tuple[str, str, int], d: simplify.Drop) -> _Cand | None:
-        """The candidate state with `d` applied to `rule`'s predicate and the params it orphans removed."""
+    def _dropped(self, st: _State, rule: ir.Rule, key: tuple[str, str, int], pred: ast.Expr,
+                 d: simplify.Drop) -> _Cand | None:
+        """The candidate state with `d` applied to `rule`'s predicate (`pred`, as parsed) and the params it
+        orphans removed."""
         span = rule.pred_span
-        pred = [edit.replace_predicate(rule, _fitted(print_expr(d.pred), span.col - 1,
-                                                     _rest_of_line(st.text, span.end_pos)), self.path)]
-        orphans = simplify.names(d.dropped) - simplify.module_names(parse_module(edit.apply(st.text, pred)))
+        spliced = edit.replace_predicate(rule, _fitted(print_expr(d.pred), span.col - 1,
+                                                      _rest_of_line(st.text, span.end_pos)), self.path)
+        orphans = simplify.orphaned(edit.module_of(st.comp), pred, d)
         orphans &= {p.name for p in st.policy.params if _declared_in(st.policy, p.name, self.path)}
-        edits = tuple(pred + edit.drop_params(st.comp, st.text, orphans))
+        edits = (spliced, *edit.drop_params(st.comp, st.text, orphans))
         text = edit.apply(st.text, edits)
         if hashlib.sha256(text.encode()).hexdigest() in self.seen:
             return None

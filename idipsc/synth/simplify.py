@@ -20,7 +20,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from idipsc import ast
-from idipsc.analysis.size import COMPARISONS
+from idipsc.analysis.size import COMPARISONS, comparisons
 from idipsc.printer import print_expr
 
 _LOGIC = frozenset({"&&", "||"})
@@ -56,17 +56,21 @@ def atoms(e: ast.Expr) -> set[str]:
 
 def module_atoms(module: ast.Module) -> frozenset[str]:
     """The atoms of every line and `fn` of a module: what a repair of it keeps (the user's own conditions)."""
-    out: set[str] = set()
+    return frozenset(a for e in _conditions(module, claims=False) for a in atoms(e))
+
+
+def _conditions(module: ast.Module, *, claims: bool) -> Iterator[ast.Expr]:
+    """The module's line predicates and `fn` bodies, and with `claims` its `assume`/`property` conditions."""
     for d in module.decls:
         match d:
             case ast.FromBlock(rules=rules):
-                for r in rules:
-                    out |= atoms(r.pred)
+                yield from (r.pred for r in rules)
             case ast.FnDecl(body=body):
-                out |= atoms(body)
+                yield body
+            case ast.AssumeDecl(pred=pred) | ast.PropertyDecl(pred=pred) if claims:
+                yield pred
             case _:
                 pass
-    return frozenset(out)
 
 
 def _bare(e: ast.Expr) -> ast.Expr:
@@ -110,11 +114,6 @@ def _without_one(e: ast.Expr) -> Iterator[tuple[ast.Expr, ast.Expr]]:
             return
 
 
-def comparisons(e: ast.Expr) -> int:
-    """Comparison operators in `e`, as `analysis.size` counts a policy's size."""
-    return sum(1 for x in walk(e) if isinstance(x, ast.BinOp) and x.op in COMPARISONS)
-
-
 def names(e: ast.Expr) -> set[str]:
     """Every name `e` reads (inputs, params, fn arguments)."""
     return {x.name for x in walk(e) if isinstance(x, ast.Name)}
@@ -135,19 +134,16 @@ def walk(e: ast.Expr) -> Iterator[ast.Expr]:
             return
 
 
-def module_names(module: ast.Module) -> set[str]:
-    """Every name the module's lines, fns and claims read: a param outside this set is unused."""
-    out: set[str] = set()
-    for d in module.decls:
-        match d:
-            case ast.FromBlock(rules=rules):
-                for r in rules:
-                    out |= names(r.pred)
-            case ast.FnDecl(body=body) | ast.AssumeDecl(pred=body) | ast.PropertyDecl(pred=body):
-                out |= names(body)
-            case _:
-                pass
-    return out
+def module_names(module: ast.Module, without: ast.Expr | None = None) -> set[str]:
+    """Every name the module's lines, fns and claims read (but the condition `without`, as parsed): a param
+    outside this set is unused."""
+    return {n for e in _conditions(module, claims=True) if e is not without for n in names(e)}
 
 
-__all__ = ["Drop", "atoms", "comparisons", "drops", "module_atoms", "module_names", "names", "walk"]
+def orphaned(module: ast.Module, pred: ast.Expr, drop: Drop) -> set[str]:
+    """The names only `drop`'s operand read: in no other condition of the module, nor in what is left of
+    `pred` (one of the module's own predicates) once it goes."""
+    return names(drop.dropped) - names(drop.pred) - module_names(module, without=pred)
+
+
+__all__ = ["Drop", "atoms", "drops", "module_atoms", "module_names", "names", "orphaned", "walk"]
